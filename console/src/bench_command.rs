@@ -1,0 +1,111 @@
+//! `folio bench`: the damaged-fragment robustness benchmark over the bundled references (or a
+//! subset), with a progress bar, writing the report folder and printing the summary as JSON.
+
+use anyhow::Context;
+use clap::Args;
+use folio_eval::bench::{run_bench, single_threaded_opencv, BenchConfig};
+use folio_eval::contact_sheet::write_contact_sheet;
+use folio_eval::damage::DamageLevel;
+use folio_eval::documents::{discover_documents, load_page, select_documents};
+use folio_eval::experiment::Experiment;
+use folio_eval::report::write_report;
+use folio_eval::tear::TearParams;
+use folio_vision::cache::FeatureCache;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `folio bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Folder of reference pages, `<type>/<name>.png|jpg`.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/references"))]
+    references: PathBuf,
+    /// Only these documents (names or types, comma separated).
+    #[arg(long, value_delimiter = ',')]
+    documents: Vec<String>,
+    /// Methods to compare (comma separated); see `folio methods`.
+    #[arg(long, value_delimiter = ',', default_value = "sift-bf,cascade")]
+    methods: Vec<String>,
+    /// Damage levels (comma separated): none, medium, strong, very-strong.
+    #[arg(long, value_delimiter = ',', default_value = "none,medium,strong,very-strong")]
+    levels: Vec<DamageLevel>,
+    /// Experiments (comma separated): rotation, scale.
+    #[arg(long, value_delimiter = ',', default_value = "rotation,scale")]
+    experiments: Vec<Experiment>,
+    /// Fragments torn from each document.
+    #[arg(long, default_value_t = 3)]
+    fragments: usize,
+    /// Seed of the fragment generator and the damage filters.
+    #[arg(long, default_value_t = 2026)]
+    seed: u64,
+    /// Longer side of each template in pixels.
+    #[arg(long, default_value_t = 1600)]
+    template_px: i32,
+    /// Worker threads (documents run in parallel); default: all cores.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Do not read or write the template feature cache.
+    #[arg(long)]
+    no_cache: bool,
+    /// Report folder.
+    #[arg(long, default_value = "bench-report")]
+    out: PathBuf,
+}
+
+/// Runs `folio bench`.
+pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
+    let documents = select_documents(discover_documents(&args.references)?, &args.documents)?;
+    let config = BenchConfig {
+        documents,
+        methods: args.methods,
+        levels: args.levels,
+        experiments: args.experiments,
+        fragments_per_document: args.fragments,
+        seed: args.seed,
+        template_px: args.template_px,
+        tear: TearParams::default(),
+    };
+    if let Some(threads) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .context("setting up worker threads")?;
+    }
+    single_threaded_opencv()?;
+    let cache = if args.no_cache {
+        FeatureCache::disabled()
+    } else {
+        FeatureCache::in_user_cache_dir()
+    };
+    tracing::info!(
+        "{} documents x {} fragments x {} levels x {} experiments x {} methods = {} trials",
+        config.documents.len(),
+        config.fragments_per_document,
+        config.levels.len(),
+        config.experiments.len(),
+        config.methods.len(),
+        config.trial_count()
+    );
+    let progress = ProgressBar::new(config.trial_count() as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} trials, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let run = run_bench(&config, &cache, &|_| progress.inc(1))?;
+    progress.finish_and_clear();
+    let summary = write_report(&config, &run, &args.out)?;
+
+    let mut samples = Vec::new();
+    let mut seen_types = Vec::new();
+    for document in &config.documents {
+        if !seen_types.contains(&document.document_type) {
+            seen_types.push(document.document_type.clone());
+            samples.push((document.name.clone(), load_page(document, config.template_px)?));
+        }
+    }
+    write_contact_sheet(&samples, config.seed, &config.tear, &args.out.join("contact-sheet.png"))?;
+    tracing::info!("report written to {}", args.out.display());
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,69 @@
+//! `folio`: the command line of the Folio reconstruction system. Batch subcommands for now:
+//! `locate` (where do these fragments belong in the template?), `bench` (the damaged-fragment
+//! robustness benchmark), `tear` (test fragments with ground truth) and `methods` (what is built). Machine output goes to stdout, logs to
+//! stderr.
+
+mod bench_command;
+mod locate_command;
+mod tear_command;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "folio",
+    version,
+    about = "Put torn documents back together: locate fragments in a template, benchmark matchers"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Locate fragment images in a template; prints one JSON object per fragment.
+    Locate(locate_command::LocateArgs),
+    /// Run the damaged-fragment robustness benchmark and write a report folder.
+    Bench(bench_command::BenchArgs),
+    /// Tear fragments from a page digitally, with their ground truth (test data for `locate`).
+    Tear(tear_command::TearArgs),
+    /// List the localisation methods this build provides.
+    Methods,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_target(false)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Locate(args) => locate_command::run(args),
+        Command::Bench(args) => bench_command::run(args),
+        Command::Tear(args) => tear_command::run(args),
+        Command::Methods => {
+            for method in folio_vision::available_methods() {
+                let default = if method.name() == folio_vision::DEFAULT_METHOD {
+                    " (default)"
+                } else {
+                    ""
+                };
+                println!("{}{default}: {}", method.name(), method.summary());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("folio: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

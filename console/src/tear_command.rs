@@ -1,0 +1,85 @@
+//! `folio tear`: tears fragments from a page digitally and writes them as RGBA PNGs with their
+//! ground truth, with the page itself resized as the template: test data for `folio locate`
+//! and for the speed benchmark.
+
+use anyhow::{bail, Context};
+use clap::Args;
+use folio_eval::bench::medium_variant;
+use folio_eval::damage::{apply_damage, Damage, DamageLevel};
+use folio_eval::documents::{load_page, Document};
+use folio_eval::experiment::Experiment;
+use folio_eval::tear::{cut_fragments, TearParams};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Arguments of `folio tear`.
+#[derive(Args)]
+pub struct TearArgs {
+    /// The page to tear.
+    #[arg(long)]
+    page: PathBuf,
+    /// Longer side of the written template in pixels.
+    #[arg(long, default_value_t = 1600)]
+    template_px: i32,
+    /// Number of fragments.
+    #[arg(long, default_value_t = 10)]
+    count: usize,
+    /// Damage level: none, medium, strong, very-strong.
+    #[arg(long, default_value = "none")]
+    level: DamageLevel,
+    /// Turn fragment k by the k-th angle of the rotation experiment (0°, 36°, ...).
+    #[arg(long)]
+    rotate: bool,
+    /// Seed of the generator and the damage.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder: template.png, fragment-NNN.png, truth.json.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `folio tear`.
+pub fn run(args: TearArgs) -> anyhow::Result<ExitCode> {
+    let document = Document {
+        name: String::new(),
+        document_type: String::new(),
+        path: args.page.clone(),
+    };
+    let page = load_page(&document, args.template_px)?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
+    write_png(&args.out.join("template.png"), &page)?;
+    let tear = TearParams::default();
+    let fragments = cut_fragments(&page, args.count, args.seed, &tear)?;
+    let page_px = f64::from(page.cols()) * f64::from(page.rows());
+    let angles = Experiment::Rotation.values();
+    let mut truth = Vec::new();
+    for (index, cut) in fragments.iter().enumerate() {
+        let damage = Damage::for_level(args.level, medium_variant(index));
+        let damaged = apply_damage(&cut.rgba, &damage, args.seed.wrapping_add(index as u64 + 1))?;
+        let angle = if args.rotate { angles[index % angles.len()] } else { 0.0 };
+        let (image, new_t_old) = Experiment::Rotation.apply(&damaged, angle)?;
+        let file = format!("fragment-{:03}.png", index + 1);
+        write_png(&args.out.join(&file), &image)?;
+        let template_t_fragment = cut.template_t_fragment.then_after(&new_t_old.inverse());
+        truth.push(json!({
+            "file": file,
+            "matrix": template_t_fragment.to_rows(),
+            "area_cm2": cut.area_px / page_px * tear.page_area_cm2,
+        }));
+    }
+    let truth_path = args.out.join("truth.json");
+    std::fs::write(&truth_path, serde_json::to_string_pretty(&truth)?)
+        .with_context(|| format!("{}: cannot write", truth_path.display()))?;
+    tracing::info!("{} fragments written to {}", fragments.len(), args.out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write_png(path: &Path, image: &opencv::core::Mat) -> anyhow::Result<()> {
+    if !imgcodecs::imwrite_def(path, image)? {
+        bail!("{}: cannot write the image", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,267 @@
+//! End-to-end tests of the `folio` binary on real reference pages: fragments torn by
+//! `folio tear` are located by `folio locate` against their known truth, and bad input gets
+//! the one-line errors and exit status of the contract.
+
+use opencv::core::{self, Mat, Rect, Scalar};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn reference(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../data/references")
+        .join(relative)
+}
+
+fn folio(args: &[&str], cache: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_folio"))
+        .args(args)
+        .env("FOLIO_CACHE_DIR", cache)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("run folio")
+}
+
+fn json_lines(output: &Output) -> Vec<Value> {
+    String::from_utf8_lossy(&output.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).expect("each stdout line is JSON"))
+        .collect()
+}
+
+fn matrix(value: &Value) -> [[f64; 3]; 3] {
+    serde_json::from_value(value.clone()).expect("3x3 matrix")
+}
+
+/// Mean distance of the image corners mapped by two matrices.
+fn corner_mae(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3], width: f64, height: f64) -> f64 {
+    let corners = [
+        (0.0, 0.0),
+        (width - 1.0, 0.0),
+        (width - 1.0, height - 1.0),
+        (0.0, height - 1.0),
+    ];
+    let map = |m: &[[f64; 3]; 3], (x, y): (f64, f64)| {
+        (m[0][0] * x + m[0][1] * y + m[0][2], m[1][0] * x + m[1][1] * y + m[1][2])
+    };
+    corners
+        .iter()
+        .map(|&c| {
+            let (p, q) = (map(a, c), map(b, c));
+            (p.0 - q.0).hypot(p.1 - q.1)
+        })
+        .sum::<f64>()
+        / 4.0
+}
+
+fn write_png(path: &Path, image: &Mat) {
+    assert!(imgcodecs::imwrite_def(path, image).expect("imwrite"));
+}
+
+#[test]
+fn located_fragments_of_a_real_letter_match_their_truth() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fragments");
+    let page = reference("handwritten/letter-1882.jpg");
+    let torn = folio(
+        &[
+            "tear",
+            "--page",
+            &page.to_string_lossy(),
+            "--count",
+            "5",
+            "--rotate",
+            "--level",
+            "medium",
+            "--out",
+            &out.to_string_lossy(),
+        ],
+        dir.path(),
+    );
+    assert!(
+        torn.status.success(),
+        "tear failed: {}",
+        String::from_utf8_lossy(&torn.stderr)
+    );
+    let truth: Vec<Value> =
+        serde_json::from_str(&std::fs::read_to_string(out.join("truth.json")).expect("truth")).expect("json");
+    let files: Vec<String> = truth
+        .iter()
+        .map(|t| {
+            out.join(t["file"].as_str().expect("file"))
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    let template = out.join("template.png").to_string_lossy().into_owned();
+    let mut args = vec!["locate", "--template", template.as_str()];
+    args.extend(files.iter().map(String::as_str));
+    let located = folio(&args, dir.path());
+    assert!(
+        located.status.success(),
+        "locate failed: {}",
+        String::from_utf8_lossy(&located.stderr)
+    );
+    let lines = json_lines(&located);
+    assert_eq!(lines.len(), truth.len());
+    for ((line, expected), file) in lines.iter().zip(&truth).zip(&files) {
+        assert_eq!(
+            line["fragment"].as_str(),
+            Some(file.as_str()),
+            "answers come in input order"
+        );
+        assert_eq!(line["found"], Value::Bool(true), "{line}");
+        let image = imgcodecs::imread(file, imgcodecs::IMREAD_UNCHANGED).expect("read");
+        let mae = corner_mae(
+            &matrix(&line["matrix"]),
+            &matrix(&expected["matrix"]),
+            image.cols() as f64,
+            image.rows() as f64,
+        );
+        assert!(mae <= 8.0, "{file}: corner MAE {mae:.1} px is not Good");
+    }
+    // The second call reads the template features from the cache written by the first.
+    let cached = std::fs::read_dir(dir.path())
+        .expect("cache dir")
+        .filter_map(Result::ok)
+        .any(|e| e.path().extension().is_some_and(|x| x == "features"));
+    assert!(cached, "the template's features were cached");
+}
+
+#[test]
+fn bad_fragments_get_one_line_errors_and_the_others_are_still_answered() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("fragments");
+    let page = reference("landscape/forest-path.jpg");
+    let torn = folio(
+        &[
+            "tear",
+            "--page",
+            &page.to_string_lossy(),
+            "--count",
+            "1",
+            "--out",
+            &out.to_string_lossy(),
+        ],
+        dir.path(),
+    );
+    assert!(torn.status.success());
+    let corrupt = dir.path().join("corrupt.png");
+    std::fs::write(&corrupt, b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR garbage").expect("write");
+    let empty = dir.path().join("empty-mask.png");
+    write_png(
+        &empty,
+        &Mat::new_rows_cols_with_default(50, 50, core::CV_8UC4, Scalar::all(0.0)).expect("mat"),
+    );
+    let opaque = dir.path().join("opaque.png");
+    write_png(
+        &opaque,
+        &Mat::new_rows_cols_with_default(50, 50, core::CV_8UC4, Scalar::all(255.0)).expect("mat"),
+    );
+    let good = out.join("fragment-001.png");
+    let template = out.join("template.png");
+    let paths = [&corrupt, &good, &empty, &opaque].map(|p| p.to_string_lossy().into_owned());
+    let mut args = vec![
+        "locate".to_string(),
+        "--template".into(),
+        template.to_string_lossy().into_owned(),
+    ];
+    args.extend(paths.iter().cloned());
+    let output = folio(&args.iter().map(String::as_str).collect::<Vec<_>>(), dir.path());
+    assert_eq!(output.status.code(), Some(2), "bad input gives a non-zero exit");
+    let lines = json_lines(&output);
+    assert_eq!(lines.len(), 4, "every fragment is answered");
+    assert_eq!(
+        lines[1]["found"],
+        Value::Bool(true),
+        "the good fragment is still located: {}",
+        lines[1]
+    );
+    for (index, expected) in [(0, "not a readable image"), (2, "mask is empty"), (3, "fully opaque")] {
+        let error = lines[index]["error"].as_str().unwrap_or_default();
+        assert!(error.contains(&paths[index]) && error.contains(expected), "{error}");
+        assert_eq!(lines[index]["found"], Value::Bool(false));
+    }
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let error_lines: Vec<&str> = stderr.lines().filter(|l| l.starts_with("folio: ")).collect();
+    assert_eq!(error_lines.len(), 3, "one line per bad fragment: {stderr}");
+}
+
+#[test]
+fn a_blank_template_is_refused_by_name() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let template = dir.path().join("blank.png");
+    write_png(
+        &template,
+        &Mat::new_rows_cols_with_default(600, 400, core::CV_8UC3, Scalar::all(255.0)).expect("mat"),
+    );
+    let fragment = dir.path().join("fragment.png");
+    let mut image = Mat::new_rows_cols_with_default(60, 60, core::CV_8UC4, Scalar::all(0.0)).expect("mat");
+    opencv::imgproc::rectangle(
+        &mut image,
+        Rect::new(10, 10, 30, 30),
+        Scalar::all(200.0),
+        -1,
+        opencv::imgproc::LINE_8,
+        0,
+    )
+    .expect("draw");
+    write_png(&fragment, &image);
+    let output = folio(
+        &[
+            "locate",
+            "--template",
+            &template.to_string_lossy(),
+            &fragment.to_string_lossy(),
+        ],
+        dir.path(),
+    );
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("blank.png") && stderr.contains("no usable features"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_fragment_larger_than_the_template_is_refused_by_name() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let page = imgcodecs::imread(reference("typewritten/letter-1972.png"), imgcodecs::IMREAD_COLOR).expect("read");
+    let small_template = Mat::roi(&page, Rect::new(200, 700, 300, 200))
+        .expect("roi")
+        .try_clone()
+        .expect("clone");
+    let template = dir.path().join("small-template.png");
+    write_png(&template, &small_template);
+    let mut big = Mat::new_rows_cols_with_default(400, 500, core::CV_8UC4, Scalar::all(0.0)).expect("mat");
+    opencv::imgproc::rectangle(
+        &mut big,
+        Rect::new(5, 5, 480, 380),
+        Scalar::new(40.0, 40.0, 40.0, 255.0),
+        -1,
+        opencv::imgproc::LINE_8,
+        0,
+    )
+    .expect("draw");
+    let fragment = dir.path().join("huge-fragment.png");
+    write_png(&fragment, &big);
+    let output = folio(
+        &[
+            "locate",
+            "--template",
+            &template.to_string_lossy(),
+            &fragment.to_string_lossy(),
+        ],
+        dir.path(),
+    );
+    assert_eq!(output.status.code(), Some(2));
+    let lines = json_lines(&output);
+    let error = lines[0]["error"].as_str().unwrap_or_default();
+    assert!(
+        error.contains("huge-fragment.png") && error.contains("larger than the template"),
+        "{error}"
+    );
+}

@@ -1,0 +1,556 @@
+//! The benchmark report folder: failure-rate tables in Markdown and JSON with the study's
+//! numbers beside them, the comparison of the best method with plain SIFT, accuracy and speed
+//! per method, every trial as JSON, and SVG plots of corner MAE against damage level and of
+//! failure rate against each experiment's condition.
+
+use crate::bench::{BenchConfig, BenchRun, Trial};
+use crate::damage::DamageLevel;
+use crate::error::{io_error, EvalError};
+use crate::experiment::Experiment;
+use crate::metrics::{Grade, MODERATE_MAX_PX};
+use crate::study::{study_failure_rates, study_methods};
+use plotters::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The method that the study calls plain SIFT, run in the same bench.
+pub const PLAIN_SIFT: &str = "sift-bf";
+/// Methods that reproduce the study rather than compete with it.
+const BASELINES: [&str; 2] = ["sift-bf", "sift-flann"];
+/// Corner MAE beyond this is drawn at this value in the MAE plots (not found counts as it too).
+const MAE_PLOT_CAP_PX: f64 = 50.0;
+
+/// Failed out of total for one cell.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Tally {
+    /// Trials graded Failed.
+    pub failed: usize,
+    /// All trials.
+    pub total: usize,
+}
+
+impl Tally {
+    /// Failure rate in percent (0 when empty).
+    pub fn percent(&self) -> f64 {
+        if self.total == 0 {
+            0.0
+        } else {
+            100.0 * self.failed as f64 / self.total as f64
+        }
+    }
+
+    fn add(&mut self, failed: bool) {
+        self.total += 1;
+        self.failed += usize::from(failed);
+    }
+}
+
+/// One row of `failure-rates.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailureCell {
+    /// Method.
+    pub method: String,
+    /// Document type, or `all`.
+    pub document_type: String,
+    /// Damage level.
+    pub level: DamageLevel,
+    /// Experiment.
+    pub experiment: Experiment,
+    /// Failed trials.
+    pub failed: usize,
+    /// All trials.
+    pub total: usize,
+    /// Failure rate in percent.
+    pub percent: f64,
+}
+
+/// The best method against plain SIFT in one level-and-experiment cell.
+#[derive(Debug, Clone, Serialize)]
+pub struct ComparisonCell {
+    /// Damage level.
+    pub level: DamageLevel,
+    /// Experiment.
+    pub experiment: Experiment,
+    /// Plain SIFT's failure rate, percent.
+    pub plain_sift_percent: f64,
+    /// The best method's failure rate, percent.
+    pub best_percent: f64,
+    /// Where plain SIFT fails more than 10 %: whether the best method fails at most half as often.
+    pub at_most_half: Option<bool>,
+}
+
+/// The headline numbers of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The non-baseline method with the lowest overall failure rate.
+    pub best_method: Option<String>,
+    /// Its failure rate per experiment, percent.
+    pub best_overall_percent: BTreeMap<String, f64>,
+    /// Plain SIFT's failure rate per experiment, percent.
+    pub plain_sift_overall_percent: BTreeMap<String, f64>,
+    /// Per level-and-experiment comparison.
+    pub comparison: Vec<ComparisonCell>,
+    /// Per method: median and mean milliseconds per fragment.
+    pub timing_ms: BTreeMap<String, (f64, f64)>,
+    /// Wall-clock seconds of the run.
+    pub seconds: f64,
+}
+
+type CellKey = (String, String, DamageLevel, Experiment);
+
+fn tallies(trials: &[Trial]) -> BTreeMap<CellKey, Tally> {
+    let mut cells: BTreeMap<CellKey, Tally> = BTreeMap::new();
+    for trial in trials {
+        let failed = trial.grade == Grade::Failed;
+        for document_type in [trial.document_type.clone(), "all".to_string()] {
+            cells
+                .entry((trial.method.clone(), document_type, trial.level, trial.experiment))
+                .or_default()
+                .add(failed);
+        }
+    }
+    cells
+}
+
+fn overall(trials: &[Trial], method: &str, experiment: Experiment) -> Tally {
+    let mut tally = Tally::default();
+    for trial in trials
+        .iter()
+        .filter(|t| t.method == method && t.experiment == experiment)
+    {
+        tally.add(trial.grade == Grade::Failed);
+    }
+    tally
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Computes the headline numbers.
+pub fn summarise(config: &BenchConfig, run: &BenchRun) -> Summary {
+    let cells = tallies(&run.trials);
+    let overall_of = |method: &str| -> f64 {
+        let mut tally = Tally::default();
+        for trial in run.trials.iter().filter(|t| t.method == method) {
+            tally.add(trial.grade == Grade::Failed);
+        }
+        tally.percent()
+    };
+    let best_method = config
+        .methods
+        .iter()
+        .filter(|m| !BASELINES.contains(&m.as_str()))
+        .min_by(|a, b| overall_of(a).total_cmp(&overall_of(b)))
+        .cloned();
+    let per_experiment = |method: &str| -> BTreeMap<String, f64> {
+        config
+            .experiments
+            .iter()
+            .map(|&e| (e.name().to_string(), overall(&run.trials, method, e).percent()))
+            .collect()
+    };
+    let mut comparison = Vec::new();
+    if let Some(best) = &best_method {
+        for &level in &config.levels {
+            for &experiment in &config.experiments {
+                let cell = |method: &str| {
+                    cells
+                        .get(&(method.to_string(), "all".to_string(), level, experiment))
+                        .copied()
+                };
+                let (Some(plain), Some(best_cell)) = (cell(PLAIN_SIFT), cell(best)) else {
+                    continue;
+                };
+                let plain_sift_percent = plain.percent();
+                let best_percent = best_cell.percent();
+                comparison.push(ComparisonCell {
+                    level,
+                    experiment,
+                    plain_sift_percent,
+                    best_percent,
+                    at_most_half: (plain_sift_percent > 10.0).then_some(best_percent <= plain_sift_percent / 2.0),
+                });
+            }
+        }
+    }
+    let timing_ms = config
+        .methods
+        .iter()
+        .map(|m| {
+            let times: Vec<f64> = run.trials.iter().filter(|t| &t.method == m).map(|t| t.ms).collect();
+            let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+            (m.clone(), (median(times), mean))
+        })
+        .collect();
+    Summary {
+        best_overall_percent: best_method.as_deref().map(per_experiment).unwrap_or_default(),
+        plain_sift_overall_percent: if config.methods.iter().any(|m| m == PLAIN_SIFT) {
+            per_experiment(PLAIN_SIFT)
+        } else {
+            BTreeMap::new()
+        },
+        best_method,
+        comparison,
+        timing_ms,
+        seconds: run.seconds,
+    }
+}
+
+/// Writes the whole report folder and returns the summary.
+pub fn write_report(config: &BenchConfig, run: &BenchRun, dir: &Path) -> Result<Summary, EvalError> {
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+    let summary = summarise(config, run);
+    let cells = tallies(&run.trials);
+    let failure_cells: Vec<FailureCell> = cells
+        .iter()
+        .map(|((method, document_type, level, experiment), tally)| FailureCell {
+            method: method.clone(),
+            document_type: document_type.clone(),
+            level: *level,
+            experiment: *experiment,
+            failed: tally.failed,
+            total: tally.total,
+            percent: tally.percent(),
+        })
+        .collect();
+    let study: Vec<serde_json::Value> = study_failure_rates()
+        .iter()
+        .map(|r| {
+            serde_json::json!({"method": r.method, "document_type": r.document_type, "level": r.level,
+                "experiment": r.experiment, "percent": r.percent})
+        })
+        .collect();
+    write_json(
+        &dir.join("failure-rates.json"),
+        &serde_json::json!({"ours": failure_cells, "study": study, "summary": summary}),
+    )?;
+    write_json(
+        &dir.join("results.json"),
+        &serde_json::json!({"config": config, "run": run}),
+    )?;
+    let markdown = markdown_report(config, run, &cells, &summary);
+    let report_path = dir.join("report.md");
+    std::fs::write(&report_path, markdown).map_err(io_error(&report_path))?;
+    for &experiment in &config.experiments {
+        plot_mae_by_level(
+            config,
+            run,
+            experiment,
+            &dir.join(format!("mae-{}.svg", experiment.name())),
+        )?;
+        plot_failure_by_condition(
+            config,
+            run,
+            experiment,
+            &dir.join(format!("failure-{}.svg", experiment.name())),
+        )?;
+    }
+    Ok(summary)
+}
+
+fn write_json(path: &Path, value: &serde_json::Value) -> Result<(), EvalError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| EvalError::Config(e.to_string()))?;
+    std::fs::write(path, text).map_err(io_error(path))
+}
+
+fn document_types(run: &BenchRun) -> Vec<String> {
+    let mut types: Vec<String> = run.trials.iter().map(|t| t.document_type.clone()).collect();
+    types.sort();
+    types.dedup();
+    types
+}
+
+/// The Markdown failure tables of every method, then the study's, then the comparison.
+pub fn markdown_report(
+    config: &BenchConfig,
+    run: &BenchRun,
+    cells: &BTreeMap<CellKey, Tally>,
+    summary: &Summary,
+) -> String {
+    let mut out = String::new();
+    let _ = writeln!(out, "# Folio robustness benchmark\n");
+    let _ = writeln!(
+        out,
+        "{} documents, {} fragments each, levels {}, experiments {}; {} trials in {:.0} s. A trial fails when the corner MAE exceeds {MODERATE_MAX_PX} template px or no pose is returned. Cells read `rotation / scale` failure rate in %.\n",
+        config.documents.len(),
+        config.fragments_per_document,
+        config.levels.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
+        config.experiments.iter().map(|e| e.name()).collect::<Vec<_>>().join(", "),
+        run.trials.len(),
+        run.seconds
+    );
+    let types = document_types(run);
+    let cell_text = |method: &str, document_type: &str, level: DamageLevel| -> String {
+        let rate = |experiment: Experiment| {
+            cells
+                .get(&(method.to_string(), document_type.to_string(), level, experiment))
+                .map(|t| format!("{:.0}", t.percent()))
+                .unwrap_or_else(|| "–".into())
+        };
+        format!("{} / {}", rate(Experiment::Rotation), rate(Experiment::Scale))
+    };
+    for method in &config.methods {
+        let _ = writeln!(out, "## `{method}`: failure rate (%), rotation / scale\n");
+        let _ = writeln!(
+            out,
+            "| document type | {} |",
+            config.levels.iter().map(|l| l.name()).collect::<Vec<_>>().join(" | ")
+        );
+        let _ = writeln!(out, "|---|{}", "---|".repeat(config.levels.len()));
+        for document_type in types.iter().map(String::as_str).chain(["all"]) {
+            let row: Vec<String> = config
+                .levels
+                .iter()
+                .map(|&l| cell_text(method, document_type, l))
+                .collect();
+            let _ = writeln!(out, "| {document_type} | {} |", row.join(" | "));
+        }
+        let _ = writeln!(out);
+    }
+    let study = study_failure_rates();
+    let study_levels = [DamageLevel::Medium, DamageLevel::Strong, DamageLevel::VeryStrong];
+    for method in study_methods() {
+        let _ = writeln!(
+            out,
+            "## The study's {method} (published): failure rate (%), rotation / scale\n"
+        );
+        let _ = writeln!(
+            out,
+            "| document type | medium | strong | very-strong |\n|---|---|---|---|"
+        );
+        for document_type in ["handwritten", "typewritten", "blueprint", "landscape"] {
+            let row: Vec<String> = study_levels
+                .iter()
+                .map(|&level| {
+                    let rate = |experiment: Experiment| {
+                        study
+                            .iter()
+                            .find(|r| {
+                                r.method == method
+                                    && r.document_type == document_type
+                                    && r.level == level
+                                    && r.experiment == experiment
+                            })
+                            .map(|r| format!("{:.0}", r.percent))
+                            .unwrap_or_default()
+                    };
+                    format!("{} / {}", rate(Experiment::Rotation), rate(Experiment::Scale))
+                })
+                .collect();
+            let _ = writeln!(out, "| {document_type} | {} |", row.join(" | "));
+        }
+        let _ = writeln!(out);
+    }
+    if let Some(best) = &summary.best_method {
+        let _ = writeln!(
+            out,
+            "## Best method `{best}` against plain SIFT (`{PLAIN_SIFT}`), all documents\n"
+        );
+        let _ = writeln!(
+            out,
+            "| level | experiment | plain SIFT % | {best} % | at most half where SIFT > 10 % |\n|---|---|---|---|---|"
+        );
+        for cell in &summary.comparison {
+            let verdict = match cell.at_most_half {
+                Some(true) => "yes",
+                Some(false) => "**no**",
+                None => "(SIFT ≤ 10 %)",
+            };
+            let _ = writeln!(
+                out,
+                "| {} | {} | {:.1} | {:.1} | {verdict} |",
+                cell.level.name(),
+                cell.experiment.name(),
+                cell.plain_sift_percent,
+                cell.best_percent
+            );
+        }
+        let _ = writeln!(out);
+        for (experiment, percent) in &summary.best_overall_percent {
+            let sift = summary
+                .plain_sift_overall_percent
+                .get(experiment)
+                .copied()
+                .unwrap_or(f64::NAN);
+            let _ = writeln!(
+                out,
+                "- overall {experiment}: `{best}` {percent:.1} % failed, plain SIFT {sift:.1} %"
+            );
+        }
+        let _ = writeln!(out);
+    }
+    let _ = writeln!(out, "## Accuracy and time per fragment\n");
+    let _ = writeln!(out, "| method | Good % | Moderate % | Failed % | median corner MAE of located (px) | mean IoU of located | median ms | mean ms |\n|---|---|---|---|---|---|---|---|");
+    for method in &config.methods {
+        let trials: Vec<&Trial> = run.trials.iter().filter(|t| &t.method == method).collect();
+        let share = |grade: Grade| {
+            100.0 * trials.iter().filter(|t| t.grade == grade).count() as f64 / trials.len().max(1) as f64
+        };
+        let located: Vec<&&Trial> = trials.iter().filter(|t| t.grade != Grade::Failed).collect();
+        let mae = median(located.iter().filter_map(|t| t.corner_mae_px).collect());
+        let iou = located.iter().filter_map(|t| t.iou).sum::<f64>() / located.len().max(1) as f64;
+        let (median_ms, mean_ms) = summary.timing_ms.get(method).copied().unwrap_or((f64::NAN, f64::NAN));
+        let _ = writeln!(
+            out,
+            "| {method} | {:.1} | {:.1} | {:.1} | {mae:.2} | {iou:.3} | {median_ms:.1} | {mean_ms:.1} |",
+            share(Grade::Good),
+            share(Grade::Moderate),
+            share(Grade::Failed)
+        );
+    }
+    let _ = writeln!(out, "\n## Methods as run\n");
+    for method in &run.methods {
+        let _ = writeln!(out, "- `{}`: {}", method.name, method.summary);
+    }
+    let _ = writeln!(out, "\nPlots: `mae-rotation.svg`, `mae-scale.svg` (mean corner MAE per level, capped at {MAE_PLOT_CAP_PX} px, not found counted as the cap), `failure-rotation.svg`, `failure-scale.svg` (failure rate per condition). Contact sheet of the damage: `contact-sheet.png`. Every trial: `results.json`.");
+    out
+}
+
+fn plot_error(path: &Path) -> impl Fn(String) -> EvalError + '_ {
+    move |problem| EvalError::Plot {
+        path: path.to_path_buf(),
+        problem,
+    }
+}
+
+/// A line chart: x positions with labels, one series of y values per method.
+fn line_chart(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    x_labels: &[String],
+    y_max: f64,
+    series: &[(String, Vec<f64>)],
+) -> Result<(), EvalError> {
+    let fail = plot_error(path);
+    let root = SVGBackend::new(path, (900, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+    let x_max = (x_labels.len().max(2) - 1) as f64;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.2..x_max + 0.2, 0.0..y_max)
+        .map_err(|e| fail(e.to_string()))?;
+    let labels = x_labels.to_vec();
+    chart
+        .configure_mesh()
+        .x_labels(x_labels.len())
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .draw()
+        .map_err(|e| fail(e.to_string()))?;
+    for (number, (name, values)) in series.iter().enumerate() {
+        let colour = Palette99::pick(number).to_rgba();
+        let points: Vec<(f64, f64)> = values.iter().enumerate().map(|(i, &v)| (i as f64, v)).collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), colour.stroke_width(2)))
+            .map_err(|e| fail(e.to_string()))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(points.into_iter().map(|p| Circle::new(p, 4, colour.filled())))
+            .map_err(|e| fail(e.to_string()))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| fail(e.to_string()))?;
+    root.present().map_err(|e| fail(e.to_string()))?;
+    Ok(())
+}
+
+fn plot_mae_by_level(
+    config: &BenchConfig,
+    run: &BenchRun,
+    experiment: Experiment,
+    path: &Path,
+) -> Result<(), EvalError> {
+    let series: Vec<(String, Vec<f64>)> = config
+        .methods
+        .iter()
+        .map(|method| {
+            let values = config
+                .levels
+                .iter()
+                .map(|&level| {
+                    let capped: Vec<f64> = run
+                        .trials
+                        .iter()
+                        .filter(|t| &t.method == method && t.level == level && t.experiment == experiment)
+                        .map(|t| t.corner_mae_px.unwrap_or(MAE_PLOT_CAP_PX).min(MAE_PLOT_CAP_PX))
+                        .collect();
+                    capped.iter().sum::<f64>() / capped.len().max(1) as f64
+                })
+                .collect();
+            (method.clone(), values)
+        })
+        .collect();
+    let labels: Vec<String> = config.levels.iter().map(|l| l.name().to_string()).collect();
+    line_chart(
+        path,
+        &format!("Corner MAE against damage level, {} experiment", experiment.name()),
+        &format!("mean corner MAE (px, capped at {MAE_PLOT_CAP_PX})"),
+        &labels,
+        MAE_PLOT_CAP_PX,
+        &series,
+    )
+}
+
+fn plot_failure_by_condition(
+    config: &BenchConfig,
+    run: &BenchRun,
+    experiment: Experiment,
+    path: &Path,
+) -> Result<(), EvalError> {
+    let values = experiment.values();
+    let series: Vec<(String, Vec<f64>)> = config
+        .methods
+        .iter()
+        .map(|method| {
+            let rates =
+                values
+                    .iter()
+                    .map(|&value| {
+                        let mut tally = Tally::default();
+                        for trial in run.trials.iter().filter(|t| {
+                            &t.method == method && t.experiment == experiment && (t.value - value).abs() < 1e-9
+                        }) {
+                            tally.add(trial.grade == Grade::Failed);
+                        }
+                        tally.percent()
+                    })
+                    .collect();
+            (method.clone(), rates)
+        })
+        .collect();
+    let labels: Vec<String> = values.iter().map(|&v| experiment.label(v)).collect();
+    line_chart(
+        path,
+        &format!(
+            "Failure rate per condition, {} experiment (all levels and documents)",
+            experiment.name()
+        ),
+        "failed (%)",
+        &labels,
+        100.0,
+        &series,
+    )
+}

@@ -1,0 +1,18 @@
+//! Folio's vision layer: reading fragment and template images, extracting and matching local
+//! features, fitting a robust similarity pose, verifying it against the template's pixels,
+//! and caching template features on disk. Experiments and reports live in `folio-eval`;
+//! the command line lives in `folio`.
+
+pub mod cache;
+pub mod error;
+pub mod features;
+pub mod images;
+pub mod matcher;
+pub mod matching;
+pub mod methods;
+pub mod pose_fit;
+pub mod verify;
+
+pub use error::VisionError;
+pub use images::{FragmentImage, Template};
+pub use matcher::{available_methods, method_by_name, Matcher, TemplateIndex, DEFAULT_METHOD};

@@ -1,0 +1,74 @@
+//! The one interface every localisation method implements, and the registry of methods by
+//! name, so that `folio locate --method NAME` and a benchmark row are the same thing.
+
+use crate::cache::FeatureCache;
+use crate::methods::{robust_sift::RobustSift, sift_nn::SiftNearestNeighbour};
+use crate::{FragmentImage, Template, VisionError};
+use folio_core::Located;
+use opencv::prelude::MatTraitConst;
+
+/// The method `folio locate` uses when none is named.
+pub const DEFAULT_METHOD: &str = "cascade";
+
+/// A localisation method: turns a template into a searchable index.
+pub trait Matcher: Send + Sync {
+    /// The name used on the command line and in reports.
+    fn name(&self) -> &'static str;
+    /// One line on what the method does.
+    fn summary(&self) -> &'static str;
+    /// Every setting, as JSON, recorded in reports and in the feature-cache key.
+    fn settings(&self) -> serde_json::Value;
+    /// Computes (or loads from `cache`) the template's features and indexes them.
+    fn index_template(&self, template: &Template, cache: &FeatureCache) -> Result<Box<dyn TemplateIndex>, VisionError>;
+}
+
+/// A template prepared by one method, answering fragment after fragment.
+pub trait TemplateIndex: Send {
+    /// Width and height of the template in pixels.
+    fn template_size(&self) -> (i32, i32);
+
+    /// Locates a fragment already known to be no larger than the template. `None` when the
+    /// method finds no pose it trusts.
+    fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError>;
+
+    /// Locates a fragment; a fragment larger than the template is an error.
+    fn locate(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {
+        let (template_w, template_h) = self.template_size();
+        let (fragment_w, fragment_h) = (fragment.gray.cols(), fragment.gray.rows());
+        let larger_area = i64::from(fragment.area_px()?) > i64::from(template_w) * i64::from(template_h);
+        if larger_area || (fragment_w > template_w && fragment_h > template_h) {
+            return Err(VisionError::FragmentLargerThanTemplate {
+                name: fragment.name.clone(),
+                fragment_w,
+                fragment_h,
+                template_w,
+                template_h,
+            });
+        }
+        self.locate_checked(fragment)
+    }
+}
+
+/// Every method this build provides, the study's baselines first.
+pub fn available_methods() -> Vec<Box<dyn Matcher>> {
+    vec![
+        Box::new(SiftNearestNeighbour::brute_force()),
+        Box::new(SiftNearestNeighbour::flann()),
+        Box::new(RobustSift::fast()),
+        Box::new(RobustSift::thorough()),
+        Box::new(RobustSift::cascade()),
+    ]
+}
+
+/// The method called `name`, or an error listing the names that exist.
+pub fn method_by_name(name: &str) -> Result<Box<dyn Matcher>, VisionError> {
+    let methods = available_methods();
+    let available = methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", ");
+    methods
+        .into_iter()
+        .find(|m| m.name() == name)
+        .ok_or_else(|| VisionError::UnknownMethod {
+            name: name.to_string(),
+            available,
+        })
+}

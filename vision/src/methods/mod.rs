@@ -1,0 +1,4 @@
+//! The localisation methods, one module each, all behind [`crate::Matcher`].
+
+pub mod robust_sift;
+pub mod sift_nn;
