@@ -57,6 +57,23 @@ impl Similarity2 {
             .then_after(&Self::translation(-centre.x, -centre.y))
     }
 
+    /// A rotation of a `width`×`height` image about its centre, shifted so that the whole turned
+    /// image lies on a canvas starting at (0, 0) with a pixel of margin: `new_T_old` and the
+    /// canvas's width and height.
+    pub fn rotation_to_fit(angle_rad: f64, width: i32, height: i32) -> (Self, (i32, i32)) {
+        let centre = Point2::new(f64::from(width - 1) / 2.0, f64::from(height - 1) / 2.0);
+        let about_centre = Self::about_point(1.0, angle_rad, centre);
+        let corners = [(0, 0), (width - 1, 0), (width - 1, height - 1), (0, height - 1)]
+            .map(|(x, y)| about_centre.apply(Point2::new(f64::from(x), f64::from(y))));
+        let min_x = corners.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+        let min_y = corners.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        let max_x = corners.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+        let max_y = corners.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+        let new_t_old = Self::translation(1.0 - min_x, 1.0 - min_y).then_after(&about_centre);
+        let size = ((max_x - min_x).ceil() as i32 + 3, (max_y - min_y).ceil() as i32 + 3);
+        (new_t_old, size)
+    }
+
     /// Builds a similarity from the top two rows `[a, b, c; d, e, f]` of an affine matrix
     /// (as OpenCV's `estimateAffinePartial2D` returns), checking that it is one.
     pub fn from_affine_rows(rows: [[f64; 3]; 2]) -> Result<Self, PoseError> {
@@ -183,6 +200,18 @@ mod tests {
         assert!(close(t.apply(c), c));
         assert!((t.scale() - 2.0).abs() < 1e-12);
         assert!((t.angle_rad() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotation_to_fit_keeps_every_corner_on_the_canvas() {
+        let (t, (w, h)) = Similarity2::rotation_to_fit(0.7, 80, 50);
+        for (x, y) in [(0.0, 0.0), (79.0, 0.0), (79.0, 49.0), (0.0, 49.0)] {
+            let p = t.apply(Point2::new(x, y));
+            assert!(
+                p.x >= 0.0 && p.y >= 0.0 && p.x <= f64::from(w - 1) && p.y <= f64::from(h - 1),
+                "{p}"
+            );
+        }
     }
 
     #[test]

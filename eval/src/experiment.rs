@@ -4,7 +4,6 @@
 //! is known exactly.
 
 use folio_core::Similarity2;
-use nalgebra::Point2;
 use opencv::core::{self, Mat, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -83,7 +82,9 @@ impl Experiment {
                 Similarity2::new(s, 0.0, 0.5 * s - 0.5, 0.5 * s - 0.5)
             }
             Experiment::Rotation => {
-                let (new_t_old, size) = rotation_about_centre(value.to_radians(), bgra.cols(), bgra.rows());
+                let (new_t_old, (width, height)) =
+                    Similarity2::rotation_to_fit(value.to_radians(), bgra.cols(), bgra.rows());
+                let size = Size::new(width, height);
                 let rows = new_t_old.to_rows();
                 let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
                 imgproc::warp_affine(
@@ -101,22 +102,6 @@ impl Experiment {
         unpremultiply(&mut out)?;
         Ok((out, new_t_old))
     }
-}
-
-/// A rotation about the image centre, shifted so that the whole rotated image lies on a canvas
-/// starting at (0, 0) with a pixel of margin: `new_T_old` and the canvas size.
-fn rotation_about_centre(angle_rad: f64, width: i32, height: i32) -> (Similarity2, Size) {
-    let centre = Point2::new(f64::from(width - 1) / 2.0, f64::from(height - 1) / 2.0);
-    let about_centre = Similarity2::about_point(1.0, angle_rad, centre);
-    let corners = [(0, 0), (width - 1, 0), (width - 1, height - 1), (0, height - 1)]
-        .map(|(x, y)| about_centre.apply(Point2::new(f64::from(x), f64::from(y))));
-    let min_x = corners.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
-    let min_y = corners.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
-    let max_x = corners.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
-    let max_y = corners.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
-    let new_t_old = Similarity2::translation(1.0 - min_x, 1.0 - min_y).then_after(&about_centre);
-    let size = Size::new((max_x - min_x).ceil() as i32 + 3, (max_y - min_y).ceil() as i32 + 3);
-    (new_t_old, size)
 }
 
 /// Divides colour by alpha where alpha is partial, undoing the premultiplication.
@@ -148,6 +133,7 @@ impl FromStr for Experiment {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Point2;
 
     fn square_fragment() -> Mat {
         let mut image = Mat::new_rows_cols_with_default(60, 80, core::CV_8UC4, Scalar::all(0.0)).expect("mat");

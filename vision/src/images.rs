@@ -125,6 +125,17 @@ impl FragmentImage {
     pub fn area_px(&self) -> Result<i32, VisionError> {
         Ok(core::count_non_zero(&self.mask)?)
     }
+
+    /// The gray image with the background set to the fragment's mean gray, so that the cut
+    /// outline does not show as a strong edge.
+    pub fn filled_background(&self) -> Result<Mat, VisionError> {
+        let mean = core::mean(&self.gray, &self.mask)?;
+        let mut background = Mat::default();
+        core::bitwise_not_def(&self.mask, &mut background)?;
+        let mut filled = self.gray.try_clone()?;
+        filled.set_to(&mean, &background)?;
+        Ok(filled)
+    }
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, VisionError> {

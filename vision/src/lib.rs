@@ -4,6 +4,7 @@
 //! the command line lives in `folio`.
 
 pub mod cache;
+pub mod dense;
 pub mod error;
 pub mod features;
 pub mod images;

@@ -91,16 +91,18 @@ pub fn fit_similarity(src: &[Point2f], dst: &[Point2f], params: &RansacParams) -
 }
 
 /// Sequential RANSAC: fits a pose, removes its inliers, and fits again, up to `max_hypotheses`
-/// poses, strongest first. Each fit's `inliers` refers to the full input.
+/// poses, strongest first. Each fit (whose `inliers` refers to the full input) goes to `on_fit`
+/// as soon as it is found; `on_fit` returns `true` to stop, so that no time is spent on
+/// further hypotheses once one is good enough.
 pub fn fit_hypotheses(
     src: &[Point2f],
     dst: &[Point2f],
     params: &RansacParams,
     max_hypotheses: usize,
-) -> Result<Vec<PoseFit>, VisionError> {
+    mut on_fit: impl FnMut(PoseFit) -> Result<bool, VisionError>,
+) -> Result<(), VisionError> {
     let mut remaining: Vec<usize> = (0..src.len()).collect();
-    let mut fits = Vec::new();
-    while fits.len() < max_hypotheses {
+    for _ in 0..max_hypotheses {
         let sub_src: Vec<Point2f> = remaining.iter().map(|&i| src[i]).collect();
         let sub_dst: Vec<Point2f> = remaining.iter().map(|&i| dst[i]).collect();
         let Some(fit) = fit_similarity(&sub_src, &sub_dst, params)? else {
@@ -111,12 +113,14 @@ pub fn fit_hypotheses(
             inliers[index] = fit.inliers[position];
         }
         remaining.retain(|&index| !inliers[index]);
-        fits.push(PoseFit {
+        if on_fit(PoseFit {
             pose: fit.pose,
             inliers,
-        });
+        })? {
+            break;
+        }
     }
-    Ok(fits)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -175,10 +179,31 @@ mod tests {
             src.push(p);
             dst.push(apply(if i < 40 { &first } else { &second }, p));
         }
-        let fits = fit_hypotheses(&src, &dst, &RansacParams::default(), 3).expect("fit");
+        let mut fits = Vec::new();
+        fit_hypotheses(&src, &dst, &RansacParams::default(), 3, |fit| {
+            fits.push(fit);
+            Ok(false)
+        })
+        .expect("fit");
         assert!(fits.len() >= 2);
         assert!((fits[0].pose.scale() - 1.0).abs() < 1e-3);
         assert!((fits[1].pose.scale() - 2.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn sequential_ransac_stops_when_asked() {
+        let pose = Similarity2::new(1.0, 0.2, 50.0, 0.0);
+        let src: Vec<Point2f> = (0..30)
+            .map(|i| Point2f::new((i * 37 % 300) as f32, (i * 53 % 290) as f32))
+            .collect();
+        let dst: Vec<Point2f> = src.iter().map(|&p| apply(&pose, p)).collect();
+        let mut calls = 0;
+        fit_hypotheses(&src, &dst, &RansacParams::default(), 5, |_| {
+            calls += 1;
+            Ok(true)
+        })
+        .expect("fit");
+        assert_eq!(calls, 1);
     }
 
     #[test]

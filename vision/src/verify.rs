@@ -17,6 +17,9 @@ use opencv::prelude::*;
 /// The template at halving resolutions, for verification at any fragment scale.
 pub struct VerificationPyramid {
     levels: Vec<Mat>,
+    /// All-255 images of each level's size: warped like the level, they tell which fragment
+    /// pixels a pose puts on the page. Kept so that no score call allocates a page-sized image.
+    on_page: Vec<Mat>,
 }
 
 /// Levels of the pyramid (1, 1/2, ..., 1/32).
@@ -43,7 +46,11 @@ impl VerificationPyramid {
             imgproc::pyr_down_def(last, &mut down)?;
             levels.push(down);
         }
-        Ok(Self { levels })
+        let on_page = levels
+            .iter()
+            .map(|level| Mat::new_size_with_default(level.size()?, core::CV_8UC1, Scalar::all(255.0)))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { levels, on_page })
     }
 
     /// The pyramid level nearest below the fragment's scale (template pixels per fragment pixel).
@@ -92,9 +99,8 @@ impl VerificationPyramid {
             size,
             imgproc::INTER_LINEAR,
         )?;
-        let on_page_source = Mat::new_size_with_default(self.levels[level].size()?, core::CV_8UC1, Scalar::all(255.0))?;
         let on_page = self.warp_to_fragment(
-            &on_page_source,
+            &self.on_page[level],
             level,
             template_t_fragment,
             size,

@@ -9,9 +9,11 @@
 //!   ([`crate::verify`]); the best-verified pose wins.
 //!
 //! A method runs one or more *stages* (fragment-side settings), cheapest first, and stops at
-//! the first stage whose pose verifies: that is the `cascade`.
+//! the first stage whose pose verifies: that is the `cascade`. Fragments too small for
+//! features that no stage verified get a dense correlation search ([`crate::dense`]).
 
 use crate::cache::FeatureCache;
+use crate::dense::{DenseSearchParams, ScaleLadder};
 use crate::features::{extract_sift, resize_by, Features, SiftParams};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::matching::{all_neighbours, ratio_test, Correspondence, DescriptorIndex, NeighbourSearch};
@@ -40,11 +42,15 @@ pub struct TemplateSide {
 pub struct Stage {
     /// SIFT settings on the fragment.
     pub sift: SiftParams,
-    /// Fragments whose square root of area is below this many pixels are enlarged to it
+    /// Fragments whose square root of area is below this many pixels are enlarged towards it
     /// before extraction; 0 never enlarges.
     pub upsample_below_px: f64,
     /// Largest enlargement factor.
     pub max_upsample: f64,
+    /// Fragments whose square root of area is above this many pixels are shrunk to it before
+    /// extraction (SIFT doubles the image first, so the cost falls with the square); 0 never
+    /// shrinks.
+    pub shrink_above_px: f64,
     /// Keypoints closer than this to the mask's edge (fragment pixels) are dropped.
     pub edge_margin_px: f64,
     /// Lowe's ratio for the first round of matches.
@@ -74,6 +80,8 @@ pub struct RobustSift {
     pub min_score: f64,
     /// Poses whose scale (template px per fragment px) lies outside this range are discarded.
     pub scale_range: (f64, f64),
+    /// Dense search for small fragments that no stage verified; `None` skips it.
+    pub dense: Option<DenseSearchParams>,
 }
 
 /// A fragment's gray image may differ from the template in scale by at most this much.
@@ -88,7 +96,7 @@ impl RobustSift {
                 ..SiftParams::default()
             },
             levels: vec![1.0, 0.5],
-            search: NeighbourSearch::Flann { trees: 4, checks: 64 },
+            search: NeighbourSearch::Flann { trees: 4, checks: 32 },
         }
     }
 
@@ -101,6 +109,7 @@ impl RobustSift {
             },
             upsample_below_px: 0.0,
             max_upsample: 1.0,
+            shrink_above_px: 192.0,
             edge_margin_px: 3.0,
             ratio: 0.8,
             candidates_per_feature: 0,
@@ -120,10 +129,11 @@ impl RobustSift {
                 root_sift: true,
                 ..SiftParams::default()
             },
-            upsample_below_px: 160.0,
+            upsample_below_px: 256.0,
             max_upsample: 4.0,
+            shrink_above_px: 0.0,
             edge_margin_px: 2.0,
-            ratio: 0.85,
+            ratio: 0.9,
             candidates_per_feature: 3,
             hypotheses: 4,
             ransac: RansacParams {
@@ -134,7 +144,12 @@ impl RobustSift {
         }
     }
 
-    fn with_stages(name: &'static str, summary: &'static str, stages: Vec<Stage>) -> Self {
+    fn with_stages(
+        name: &'static str,
+        summary: &'static str,
+        stages: Vec<Stage>,
+        dense: Option<DenseSearchParams>,
+    ) -> Self {
         Self {
             name,
             summary,
@@ -143,6 +158,7 @@ impl RobustSift {
             accept_score: 0.3,
             min_score: 0.08,
             scale_range: SCALE_RANGE,
+            dense,
         }
     }
 
@@ -152,6 +168,7 @@ impl RobustSift {
             "robust-sift-fast",
             "verified RootSIFT, one cheap stage",
             vec![Self::fast_stage()],
+            None,
         )
     }
 
@@ -159,8 +176,9 @@ impl RobustSift {
     pub fn thorough() -> Self {
         Self::with_stages(
             "robust-sift",
-            "verified RootSIFT with enlargement of small fragments and k-neighbour hypotheses",
+            "verified RootSIFT with enlargement of small fragments and k-neighbour hypotheses, dense search for tiny ones",
             vec![Self::thorough_stage()],
+            Some(DenseSearchParams::default()),
         )
     }
 
@@ -168,8 +186,9 @@ impl RobustSift {
     pub fn cascade() -> Self {
         Self::with_stages(
             "cascade",
-            "robust-sift-fast, then robust-sift for fragments whose pose does not verify",
+            "robust-sift-fast, then robust-sift (and dense search) for fragments whose pose does not verify",
             vec![Self::fast_stage(), Self::thorough_stage()],
+            Some(DenseSearchParams::default()),
         )
     }
 }
@@ -203,6 +222,11 @@ impl Matcher for RobustSift {
             index: DescriptorIndex::build(&features.descriptors, self.template.search)?,
             features,
             pyramid: VerificationPyramid::build(&template.gray)?,
+            ladder: self
+                .dense
+                .as_ref()
+                .map(|params| ScaleLadder::build(&template.gray, params))
+                .transpose()?,
         }))
     }
 }
@@ -227,6 +251,7 @@ struct RobustSiftIndex {
     features: Features,
     index: DescriptorIndex,
     pyramid: VerificationPyramid,
+    ladder: Option<ScaleLadder>,
 }
 
 impl TemplateIndex for RobustSiftIndex {
@@ -247,6 +272,13 @@ impl TemplateIndex for RobustSiftIndex {
                 break;
             }
         }
+        if best.as_ref().is_none_or(|b| score(b) < self.method.accept_score) {
+            if let Some(candidate) = self.dense_search(fragment, &verify_mask)? {
+                if best.as_ref().is_none_or(|b| score(&candidate) > score(b)) {
+                    best = Some(candidate);
+                }
+            }
+        }
         Ok(best.filter(|b| score(b) >= self.method.min_score))
     }
 }
@@ -256,6 +288,27 @@ fn score(located: &Located) -> f64 {
 }
 
 impl RobustSiftIndex {
+    /// Dense search, for fragments small enough that it applies; the hit is verified like any
+    /// other hypothesis and has no feature inliers.
+    fn dense_search(&self, fragment: &FragmentImage, verify_mask: &Mat) -> Result<Option<Located>, VisionError> {
+        let (Some(params), Some(ladder)) = (&self.method.dense, &self.ladder) else {
+            return Ok(None);
+        };
+        if f64::from(fragment.area_px()?).sqrt() >= params.max_fragment_side_px {
+            return Ok(None);
+        }
+        let Some(hit) = ladder.search(fragment, params)? else {
+            return Ok(None);
+        };
+        let verification = self.pyramid.score(&fragment.gray, verify_mask, &hit.pose)?;
+        tracing::debug!(fragment = %fragment.name, peak = hit.peak, runner_up = hit.runner_up, verification, "dense hit");
+        Ok(Some(Located {
+            pose: hit.pose,
+            inliers: 0,
+            verification: Some(verification),
+        }))
+    }
+
     /// The best-verified pose of one stage.
     fn run_stage(
         &mut self,
@@ -306,30 +359,37 @@ impl RobustSiftIndex {
             .collect();
         // Fit template → fragment so that the threshold is in fragment pixels, where the
         // keypoint noise of a small fragment lives; then invert.
-        let fits = fit_hypotheses(&template_points, &fragment_points, &stage.ransac, stage.hypotheses)?;
         let (low, high) = self.method.scale_range;
+        let accept = self.method.accept_score;
         let mut verified = Vec::new();
-        for fit in fits {
-            let pose = fit.pose.inverse();
-            if !(low..=high).contains(&pose.scale()) {
-                continue;
-            }
-            let verification = self.pyramid.score(&fragment.gray, verify_mask, &pose)?;
-            tracing::debug!(
-                fragment = %fragment.name,
-                matches = matches.len(),
-                inliers = fit.inlier_count(),
-                scale = pose.scale(),
-                rotation_deg = pose.rotation_deg(),
-                verification,
-                "pose hypothesis"
-            );
-            verified.push(Located {
-                pose,
-                inliers: fit.inlier_count(),
-                verification: Some(verification),
-            });
-        }
+        fit_hypotheses(
+            &template_points,
+            &fragment_points,
+            &stage.ransac,
+            stage.hypotheses,
+            |fit| {
+                let pose = fit.pose.inverse();
+                if !(low..=high).contains(&pose.scale()) {
+                    return Ok(false);
+                }
+                let verification = self.pyramid.score(&fragment.gray, verify_mask, &pose)?;
+                tracing::debug!(
+                    fragment = %fragment.name,
+                    matches = matches.len(),
+                    inliers = fit.inlier_count(),
+                    scale = pose.scale(),
+                    rotation_deg = pose.rotation_deg(),
+                    verification,
+                    "pose hypothesis"
+                );
+                verified.push(Located {
+                    pose,
+                    inliers: fit.inlier_count(),
+                    verification: Some(verification),
+                });
+                Ok(verification >= accept)
+            },
+        )?;
         Ok(verified)
     }
 }
@@ -337,19 +397,17 @@ impl RobustSiftIndex {
 /// SIFT features of the fragment for one stage, in fragment pixels: background filled with the
 /// fragment's mean gray, enlarged when small, keypoints near the torn edge dropped.
 fn fragment_features(fragment: &FragmentImage, stage: &Stage) -> Result<Features, VisionError> {
-    let mean = core::mean(&fragment.gray, &fragment.mask)?;
-    let mut filled = fragment.gray.try_clone()?;
-    let mut background = Mat::default();
-    core::bitwise_not_def(&fragment.mask, &mut background)?;
-    filled.set_to(&mean, &background)?;
+    let filled = fragment.filled_background()?;
 
     let side = f64::from(fragment.area_px()?).sqrt();
     let factor = if stage.upsample_below_px > 0.0 && side < stage.upsample_below_px {
         (stage.upsample_below_px / side).min(stage.max_upsample)
+    } else if stage.shrink_above_px > 0.0 && side > stage.shrink_above_px {
+        stage.shrink_above_px / side
     } else {
         1.0
     };
-    let (image, mask) = if factor > 1.0 {
+    let (image, mask) = if factor != 1.0 {
         let mut mask = Mat::default();
         imgproc::resize(
             &fragment.mask,
