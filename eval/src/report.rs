@@ -387,7 +387,7 @@ pub fn markdown_report(
         let _ = writeln!(out);
     }
     let _ = writeln!(out, "## Accuracy and time per fragment\n");
-    let _ = writeln!(out, "| method | Good % | Moderate % | Failed % | median corner MAE of located (px) | mean IoU of located | median ms | mean ms |\n|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| method | Good % | Moderate % | Failed % | wrong pose returned % | median corner MAE of located (px) | mean IoU of located | median ms | mean ms |\n|---|---|---|---|---|---|---|---|---|");
     for method in &config.methods {
         let trials: Vec<&Trial> = run.trials.iter().filter(|t| &t.method == method).collect();
         let share = |grade: Grade| {
@@ -397,9 +397,11 @@ pub fn markdown_report(
         let mae = median(located.iter().filter_map(|t| t.corner_mae_px).collect());
         let iou = located.iter().filter_map(|t| t.iou).sum::<f64>() / located.len().max(1) as f64;
         let (median_ms, mean_ms) = summary.timing_ms.get(method).copied().unwrap_or((f64::NAN, f64::NAN));
+        let wrong = 100.0 * trials.iter().filter(|t| t.found && t.grade == Grade::Failed).count() as f64
+            / trials.len().max(1) as f64;
         let _ = writeln!(
             out,
-            "| {method} | {:.1} | {:.1} | {:.1} | {mae:.2} | {iou:.3} | {median_ms:.1} | {mean_ms:.1} |",
+            "| {method} | {:.1} | {:.1} | {:.1} | {wrong:.1} | {mae:.2} | {iou:.3} | {median_ms:.1} | {mean_ms:.1} |",
             share(Grade::Good),
             share(Grade::Moderate),
             share(Grade::Failed)
@@ -553,4 +555,93 @@ fn plot_failure_by_condition(
         100.0,
         &series,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::MethodInfo;
+    use crate::documents::Document;
+    use crate::tear::TearParams;
+
+    fn trial(method: &str, value: f64, failed: bool) -> Trial {
+        Trial {
+            document: "page".into(),
+            document_type: "typewritten".into(),
+            fragment: 0,
+            fragment_area_cm2: 10.0,
+            level: DamageLevel::Strong,
+            variant: None,
+            experiment: Experiment::Scale,
+            value,
+            method: method.into(),
+            found: !failed,
+            corner_mae_px: (!failed).then_some(1.0),
+            iou: (!failed).then_some(0.97),
+            grade: if failed { Grade::Failed } else { Grade::Good },
+            inliers: 10,
+            verification: None,
+            ms: 5.0,
+            error: None,
+        }
+    }
+
+    #[test]
+    fn report_compares_the_best_method_with_plain_sift_and_writes_every_file() {
+        let config = BenchConfig {
+            documents: vec![Document {
+                name: "page".into(),
+                document_type: "typewritten".into(),
+                path: "page.png".into(),
+            }],
+            methods: vec!["sift-bf".into(), "cascade".into()],
+            levels: vec![DamageLevel::Strong],
+            experiments: vec![Experiment::Scale],
+            fragments_per_document: 1,
+            seed: 1,
+            template_px: 1600,
+            tear: TearParams::default(),
+        };
+        let values = Experiment::Scale.values();
+        let mut trials = Vec::new();
+        for (i, &value) in values.iter().enumerate() {
+            trials.push(trial("sift-bf", value, i >= 6)); // 40 % failed
+            trials.push(trial("cascade", value, i >= 9)); // 10 % failed
+        }
+        let methods = config
+            .methods
+            .iter()
+            .map(|m| MethodInfo {
+                name: m.clone(),
+                summary: String::new(),
+                settings: serde_json::Value::Null,
+            })
+            .collect();
+        let run = BenchRun {
+            methods,
+            trials,
+            seconds: 1.0,
+        };
+        let dir = tempfile::tempdir().expect("tempdir");
+        let summary = write_report(&config, &run, dir.path()).expect("report");
+        assert_eq!(summary.best_method.as_deref(), Some("cascade"));
+        assert_eq!(summary.comparison.len(), 1);
+        let cell = &summary.comparison[0];
+        assert_eq!(
+            (cell.plain_sift_percent, cell.best_percent, cell.at_most_half),
+            (40.0, 10.0, Some(true))
+        );
+        for file in [
+            "report.md",
+            "failure-rates.json",
+            "results.json",
+            "mae-scale.svg",
+            "failure-scale.svg",
+        ] {
+            assert!(dir.path().join(file).is_file(), "{file} written");
+        }
+        let markdown = std::fs::read_to_string(dir.path().join("report.md")).expect("read");
+        assert!(markdown.contains("| typewritten | – / 40 |"), "{markdown}");
+        assert!(markdown.contains("| all | – / 10 |"), "{markdown}");
+    }
 }

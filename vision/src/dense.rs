@@ -116,7 +116,7 @@ impl ScaleLadder {
         let mut placements = Vec::new();
         for turn in 0..turns {
             let angle = f64::from(turn) * params.rotation_step_deg;
-            let rotated = Rotated::new(&filled, angle)?;
+            let rotated = Rotated::new(&filled, &fragment.mask, angle)?;
             for rung in self.rungs.iter().filter(|r| r.template_t_rung.scale() >= min_scale) {
                 if let Some(found) = rotated.best_in(&rung.image, &rung.template_t_rung)? {
                     placements.push((found, angle, rung));
@@ -137,13 +137,13 @@ impl ScaleLadder {
             .filter(|(p, _, _)| (centre(&p.pose) - best_centre).norm() > radius)
             .map(|(p, _, _)| p.peak)
             .fold(-1.0, f64::max);
-        let rotated = Rotated::new(&filled, best_angle)?;
+        let rotated = Rotated::new(&filled, &fragment.mask, best_angle)?;
         runner_up = runner_up.max(rotated.second_in(&best_rung.image, &best)?);
         if best.peak < params.min_peak || best.peak - runner_up < params.min_margin {
             tracing::debug!(peak = best.peak, runner_up, "dense search: no placement stands out");
             return Ok(None);
         }
-        let refined = self.refine(&filled, best, best_angle, params)?;
+        let refined = self.refine(&filled, &fragment.mask, best, best_angle, params)?;
         Ok(Some(DenseHit {
             pose: refined.pose,
             peak: refined.peak,
@@ -155,6 +155,7 @@ impl ScaleLadder {
     fn refine(
         &self,
         filled: &Mat,
+        mask: &Mat,
         start: Placement,
         angle: f64,
         params: &DenseSearchParams,
@@ -172,7 +173,7 @@ impl ScaleLadder {
                 if d_angle == 0.0 && d_scale == 1.0 && trial_scale == best.pose.scale() {
                     continue;
                 }
-                let rotated = Rotated::new(filled, trial_angle)?;
+                let rotated = Rotated::new(filled, mask, trial_angle)?;
                 if let Some(found) = self.best_near(&rotated, &best.pose, trial_scale)? {
                     if found.peak > improved.peak {
                         improved = found;
@@ -221,15 +222,17 @@ struct Rotated {
 }
 
 impl Rotated {
-    /// `filled` is the fragment with its background filled (so that the whole turned rectangle
-    /// can be correlated without a mask, which lets OpenCV correlate in the Fourier domain).
-    fn new(filled: &Mat, angle_deg: f64) -> Result<Self, VisionError> {
-        let (rotated_t_fragment, (width, height)) =
+    /// `filled` is the fragment with its background filled (so that the turned fragment can be
+    /// correlated without a mask, which lets OpenCV correlate in the Fourier domain); the turned
+    /// image is cropped to the turned mask's bounding box, so that little of the correlation
+    /// window is filler.
+    fn new(filled: &Mat, mask: &Mat, angle_deg: f64) -> Result<Self, VisionError> {
+        let (turned, (width, height)) =
             Similarity2::rotation_to_fit(angle_deg.to_radians(), filled.cols(), filled.rows());
-        let rows = rotated_t_fragment.to_rows();
+        let rows = turned.to_rows();
         let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
-        let mut image = Mat::default();
         let size = Size::new(width, height);
+        let mut image = Mat::default();
         imgproc::warp_affine(
             filled,
             &mut image,
@@ -239,8 +242,27 @@ impl Rotated {
             core::BORDER_REPLICATE,
             Scalar::all(0.0),
         )?;
+        let mut turned_mask = Mat::default();
+        imgproc::warp_affine(
+            mask,
+            &mut turned_mask,
+            &affine,
+            size,
+            imgproc::INTER_NEAREST,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )?;
+        let bbox = imgproc::bounding_rect(&turned_mask)?;
+        if bbox.width < 2 || bbox.height < 2 {
+            return Ok(Self {
+                image,
+                rotated_t_fragment: turned,
+            });
+        }
+        let cropped = Mat::roi(&image, bbox)?.try_clone()?;
+        let rotated_t_fragment = Similarity2::translation(-f64::from(bbox.x), -f64::from(bbox.y)).then_after(&turned);
         Ok(Self {
-            image,
+            image: cropped,
             rotated_t_fragment,
         })
     }
@@ -298,5 +320,87 @@ impl Rotated {
         let mut peak = 0.0;
         core::min_max_loc(&result, None, Some(&mut peak), None, None, &core::no_array())?;
         Ok(peak)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::imgcodecs;
+
+    fn page(name: &str) -> Mat {
+        let path = format!("{}/../data/references/landscape/{name}", env!("CARGO_MANIFEST_DIR"));
+        let image = imgcodecs::imread(&path, imgcodecs::IMREAD_GRAYSCALE).expect("read");
+        resize_by(&image, 800.0 / f64::from(image.cols())).expect("resize")
+    }
+
+    /// A 40×40 px round fragment of `source` seen through `template_t_fragment`.
+    fn tiny_fragment(source: &Mat, template_t_fragment: &Similarity2) -> FragmentImage {
+        let mut blurred = Mat::default();
+        imgproc::gaussian_blur_def(source, &mut blurred, Size::new(0, 0), 0.5 * template_t_fragment.scale())
+            .expect("blur");
+        let rows = template_t_fragment.to_rows();
+        let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]]).expect("affine");
+        let mut gray = Mat::default();
+        imgproc::warp_affine(
+            &blurred,
+            &mut gray,
+            &affine,
+            Size::new(40, 40),
+            imgproc::INTER_LINEAR | imgproc::WARP_INVERSE_MAP,
+            core::BORDER_REPLICATE,
+            Scalar::all(0.0),
+        )
+        .expect("warp");
+        let mut mask = Mat::zeros(40, 40, core::CV_8UC1).expect("zeros").to_mat().expect("mat");
+        imgproc::circle(
+            &mut mask,
+            Point::new(20, 20),
+            18,
+            Scalar::all(255.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .expect("disk");
+        FragmentImage {
+            name: "tiny".into(),
+            gray,
+            mask,
+        }
+    }
+
+    fn corner_error(a: &Similarity2, b: &Similarity2) -> f64 {
+        [(0.0, 0.0), (39.0, 0.0), (39.0, 39.0), (0.0, 39.0)]
+            .iter()
+            .map(|&(x, y)| (a.apply(Point2::new(x, y)) - b.apply(Point2::new(x, y))).norm())
+            .sum::<f64>()
+            / 4.0
+    }
+
+    #[test]
+    fn finds_a_tiny_turned_fragment_of_a_photograph() {
+        let template = page("forest-path.jpg");
+        let truth = Similarity2::new(4.0, 0.7, 300.0, 260.0);
+        let fragment = tiny_fragment(&template, &truth);
+        let params = DenseSearchParams::default();
+        let ladder = ScaleLadder::build(&template, &params).expect("ladder");
+        let hit = ladder
+            .search(&fragment, &params)
+            .expect("search")
+            .expect("a placement stands out");
+        let error = corner_error(&hit.pose, &truth);
+        assert!(error < 8.0, "corner error {error:.1} px, pose {:?}", hit.pose);
+        assert!(hit.peak - hit.runner_up >= params.min_margin);
+    }
+
+    #[test]
+    fn a_fragment_of_another_page_stands_out_nowhere() {
+        let template = page("forest-path.jpg");
+        let elsewhere = page("picos-de-europa.jpg");
+        let fragment = tiny_fragment(&elsewhere, &Similarity2::new(5.0, 0.3, 300.0, 120.0));
+        let params = DenseSearchParams::default();
+        let ladder = ScaleLadder::build(&template, &params).expect("ladder");
+        assert!(ladder.search(&fragment, &params).expect("search").is_none());
     }
 }

@@ -115,7 +115,7 @@ impl RobustSift {
             candidates_per_feature: 0,
             hypotheses: 2,
             ransac: RansacParams {
-                threshold_px: 2.5,
+                threshold_px: 1.5,
                 max_iterations: 2000,
                 ..RansacParams::default()
             },
@@ -137,7 +137,7 @@ impl RobustSift {
             candidates_per_feature: 3,
             hypotheses: 4,
             ransac: RansacParams {
-                threshold_px: 2.5,
+                threshold_px: 1.5,
                 max_iterations: 10_000,
                 ..RansacParams::default()
             },
