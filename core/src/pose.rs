@@ -74,6 +74,14 @@ impl Similarity2 {
         (new_t_old, size)
     }
 
+    /// The pixel-centre map of resizing a `from` = (width, height) image to `to`: with `s` the
+    /// size ratio, `x' = (x + 0.5)·s − 0.5` (the mean of the two axes' ratios, which differ by
+    /// under a pixel over the image).
+    pub fn resize_map(from: (i32, i32), to: (i32, i32)) -> Self {
+        let s = (f64::from(to.0) / f64::from(from.0) + f64::from(to.1) / f64::from(from.1)) / 2.0;
+        Self::new(s, 0.0, 0.5 * s - 0.5, 0.5 * s - 0.5)
+    }
+
     /// Builds a similarity from the top two rows `[a, b, c; d, e, f]` of an affine matrix
     /// (as OpenCV's `estimateAffinePartial2D` returns), checking that it is one.
     pub fn from_affine_rows(rows: [[f64; 3]; 2]) -> Result<Self, PoseError> {
@@ -212,6 +220,14 @@ mod tests {
                 "{p}"
             );
         }
+    }
+
+    #[test]
+    fn resize_map_keeps_the_image_edges_in_place() {
+        // The outer edge of pixel 0 (x = -0.5) and of pixel 99 (x = 99.5) stay the edges.
+        let t = Similarity2::resize_map((100, 48), (25, 12));
+        assert!((t.apply(Point2::new(-0.5, -0.5)).x + 0.5).abs() < 1e-12);
+        assert!((t.apply(Point2::new(99.5, 0.0)).x - 24.5).abs() < 1e-12);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! is known exactly.
 
 use folio_core::Similarity2;
-use opencv::core::{self, Mat, Scalar, Size};
+use folio_vision::warp::warp_by_pose;
+use opencv::core::{self, Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -74,27 +75,17 @@ impl Experiment {
                     value,
                     imgproc::INTER_AREA,
                 )?;
-                // resize maps pixel centres by x' = (x + 0.5)·s − 0.5, with s the size ratio;
-                // the two axes' ratios differ by under a pixel over the image.
-                let s = (f64::from(out.cols()) / f64::from(bgra.cols())
-                    + f64::from(out.rows()) / f64::from(bgra.rows()))
-                    / 2.0;
-                Similarity2::new(s, 0.0, 0.5 * s - 0.5, 0.5 * s - 0.5)
+                Similarity2::resize_map((bgra.cols(), bgra.rows()), (out.cols(), out.rows()))
             }
             Experiment::Rotation => {
                 let (new_t_old, (width, height)) =
                     Similarity2::rotation_to_fit(value.to_radians(), bgra.cols(), bgra.rows());
-                let size = Size::new(width, height);
-                let rows = new_t_old.to_rows();
-                let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
-                imgproc::warp_affine(
+                out = warp_by_pose(
                     &premultiplied,
-                    &mut out,
-                    &affine,
-                    size,
+                    &new_t_old,
+                    Size::new(width, height),
                     imgproc::INTER_LINEAR,
                     core::BORDER_CONSTANT,
-                    Scalar::all(0.0),
                 )?;
                 new_t_old
             }
@@ -134,6 +125,7 @@ impl FromStr for Experiment {
 mod tests {
     use super::*;
     use nalgebra::Point2;
+    use opencv::core::Scalar;
 
     fn square_fragment() -> Mat {
         let mut image = Mat::new_rows_cols_with_default(60, 80, core::CV_8UC4, Scalar::all(0.0)).expect("mat");

@@ -3,8 +3,9 @@
 //! the two footprints in the template, and the Good / Moderate / Failed grade.
 
 use folio_core::Similarity2;
+use folio_vision::warp::warp_by_pose;
 use nalgebra::Point2;
-use opencv::core::{self, Mat, Rect, Scalar};
+use opencv::core::{self, Mat, Rect};
 use opencv::imgproc;
 use serde::{Deserialize, Serialize};
 
@@ -68,21 +69,7 @@ pub fn footprint_iou(
     template_size: (i32, i32),
 ) -> opencv::Result<f64> {
     let size = core::Size::new(template_size.0, template_size.1);
-    let footprint = |pose: &Similarity2| -> opencv::Result<Mat> {
-        let rows = pose.to_rows();
-        let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
-        let mut out = Mat::default();
-        imgproc::warp_affine(
-            mask,
-            &mut out,
-            &affine,
-            size,
-            imgproc::INTER_NEAREST,
-            core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
-        Ok(out)
-    };
+    let footprint = |pose: &Similarity2| warp_by_pose(mask, pose, size, imgproc::INTER_NEAREST, core::BORDER_CONSTANT);
     let (a, b) = (footprint(predicted)?, footprint(truth)?);
     let (mut both, mut either) = (Mat::default(), Mat::default());
     core::bitwise_and_def(&a, &b, &mut both)?;
@@ -97,6 +84,7 @@ pub fn footprint_iou(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use opencv::core::Scalar;
 
     #[test]
     fn grades_follow_the_studys_thresholds() {

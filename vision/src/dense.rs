@@ -5,6 +5,7 @@
 //! look-alike texture does not yield a confident wrong pose.
 
 use crate::features::resize_by;
+use crate::warp::warp_by_pose;
 use crate::{FragmentImage, VisionError};
 use folio_core::Similarity2;
 use nalgebra::Point2;
@@ -71,14 +72,6 @@ pub struct DenseHit {
     pub runner_up: f64,
 }
 
-/// The pixel-centre map of `resize` from a `small` image back to the `large` one it came from.
-fn resize_origin(large: Size, small: Size) -> Similarity2 {
-    let sx = f64::from(large.width) / f64::from(small.width);
-    let sy = f64::from(large.height) / f64::from(small.height);
-    let s = (sx + sy) / 2.0;
-    Similarity2::new(s, 0.0, 0.5 * s - 0.5, 0.5 * s - 0.5)
-}
-
 impl ScaleLadder {
     /// Resizes the template's gray image to every scale of `params`.
     pub fn build(template_gray: &Mat, params: &DenseSearchParams) -> Result<Self, VisionError> {
@@ -93,7 +86,10 @@ impl ScaleLadder {
             if image.cols() < 8 || image.rows() < 8 {
                 break;
             }
-            let template_t_rung = resize_origin(template_gray.size()?, image.size()?);
+            let template_t_rung = Similarity2::resize_map(
+                (image.cols(), image.rows()),
+                (template_gray.cols(), template_gray.rows()),
+            );
             rungs.push(Rung { image, template_t_rung });
         }
         Ok(Self {
@@ -201,8 +197,9 @@ impl ScaleLadder {
         let y1 = ((centre.y + reach).ceil() as i32).clamp(y0 + 1, self.template.rows());
         let crop = Mat::roi(&self.template, Rect::new(x0, y0, x1 - x0, y1 - y0))?.try_clone()?;
         let small = resize_by(&crop, 1.0 / scale)?;
-        let template_t_small = Similarity2::translation(f64::from(x0), f64::from(y0))
-            .then_after(&resize_origin(crop.size()?, small.size()?));
+        let template_t_small = Similarity2::translation(f64::from(x0), f64::from(y0)).then_after(
+            &Similarity2::resize_map((small.cols(), small.rows()), (crop.cols(), crop.rows())),
+        );
         rotated.best_in(&small, &template_t_small)
     }
 }
@@ -229,29 +226,9 @@ impl Rotated {
     fn new(filled: &Mat, mask: &Mat, angle_deg: f64) -> Result<Self, VisionError> {
         let (turned, (width, height)) =
             Similarity2::rotation_to_fit(angle_deg.to_radians(), filled.cols(), filled.rows());
-        let rows = turned.to_rows();
-        let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
         let size = Size::new(width, height);
-        let mut image = Mat::default();
-        imgproc::warp_affine(
-            filled,
-            &mut image,
-            &affine,
-            size,
-            imgproc::INTER_LINEAR,
-            core::BORDER_REPLICATE,
-            Scalar::all(0.0),
-        )?;
-        let mut turned_mask = Mat::default();
-        imgproc::warp_affine(
-            mask,
-            &mut turned_mask,
-            &affine,
-            size,
-            imgproc::INTER_NEAREST,
-            core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
+        let image = warp_by_pose(filled, &turned, size, imgproc::INTER_LINEAR, core::BORDER_REPLICATE)?;
+        let turned_mask = warp_by_pose(mask, &turned, size, imgproc::INTER_NEAREST, core::BORDER_CONSTANT)?;
         let bbox = imgproc::bounding_rect(&turned_mask)?;
         if bbox.width < 2 || bbox.height < 2 {
             return Ok(Self {
@@ -339,17 +316,12 @@ mod tests {
         let mut blurred = Mat::default();
         imgproc::gaussian_blur_def(source, &mut blurred, Size::new(0, 0), 0.5 * template_t_fragment.scale())
             .expect("blur");
-        let rows = template_t_fragment.to_rows();
-        let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]]).expect("affine");
-        let mut gray = Mat::default();
-        imgproc::warp_affine(
+        let gray = warp_by_pose(
             &blurred,
-            &mut gray,
-            &affine,
+            template_t_fragment,
             Size::new(40, 40),
             imgproc::INTER_LINEAR | imgproc::WARP_INVERSE_MAP,
             core::BORDER_REPLICATE,
-            Scalar::all(0.0),
         )
         .expect("warp");
         let mut mask = Mat::zeros(40, 40, core::CV_8UC1).expect("zeros").to_mat().expect("mat");

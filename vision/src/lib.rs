@@ -13,6 +13,7 @@ pub mod matching;
 pub mod methods;
 pub mod pose_fit;
 pub mod verify;
+pub mod warp;
 
 pub use error::VisionError;
 pub use images::{FragmentImage, Template};

@@ -8,6 +8,7 @@
 //! The template side is read from a pyramid level near the fragment's scale, so that a small
 //! fragment is compared with a template that is equally blurred.
 
+use crate::warp::warp_by_pose;
 use crate::VisionError;
 use folio_core::Similarity2;
 use opencv::core::{self, Mat, Scalar, Size};
@@ -69,21 +70,14 @@ impl VerificationPyramid {
         interpolation: i32,
     ) -> Result<Mat, VisionError> {
         let shrink = 0.5f64.powi(level as i32);
-        let rows = Similarity2::new(shrink, 0.0, 0.0, 0.0)
-            .then_after(template_t_fragment)
-            .to_rows();
-        let affine = Mat::from_slice_2d(&[&rows[0][..], &rows[1][..]])?;
-        let mut warped = Mat::default();
-        imgproc::warp_affine(
+        let level_t_fragment = Similarity2::new(shrink, 0.0, 0.0, 0.0).then_after(template_t_fragment);
+        Ok(warp_by_pose(
             image,
-            &mut warped,
-            &affine,
+            &level_t_fragment,
             size,
             interpolation | imgproc::WARP_INVERSE_MAP,
             core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )?;
-        Ok(warped)
+        )?)
     }
 
     /// Correlation in [-1, 1] between the fragment (pixels where `mask` is set) and the
