@@ -263,21 +263,13 @@ impl TemplateIndex for RobustSiftIndex {
         let verify_mask = erode(&fragment.mask, 2)?;
         let mut best: Option<Located> = None;
         for stage in self.method.stages.clone() {
-            if let Some(candidate) = self.run_stage(&stage, fragment, &verify_mask)? {
-                if best.as_ref().is_none_or(|b| score(&candidate) > score(b)) {
-                    best = Some(candidate);
-                }
-            }
+            keep_better(&mut best, self.run_stage(&stage, fragment, &verify_mask)?);
             if best.as_ref().is_some_and(|b| score(b) >= self.method.accept_score) {
                 break;
             }
         }
         if best.as_ref().is_none_or(|b| score(b) < self.method.accept_score) {
-            if let Some(candidate) = self.dense_search(fragment, &verify_mask)? {
-                if best.as_ref().is_none_or(|b| score(&candidate) > score(b)) {
-                    best = Some(candidate);
-                }
-            }
+            keep_better(&mut best, self.dense_search(fragment, &verify_mask)?);
         }
         Ok(best.filter(|b| score(b) >= self.method.min_score))
     }
@@ -285,6 +277,15 @@ impl TemplateIndex for RobustSiftIndex {
 
 fn score(located: &Located) -> f64 {
     located.verification.unwrap_or(-1.0)
+}
+
+/// Replaces `best` by `candidate` when the candidate verifies better.
+fn keep_better(best: &mut Option<Located>, candidate: Option<Located>) {
+    if let Some(candidate) = candidate {
+        if best.as_ref().is_none_or(|b| score(&candidate) > score(b)) {
+            *best = Some(candidate);
+        }
+    }
 }
 
 impl RobustSiftIndex {
@@ -330,9 +331,7 @@ impl RobustSiftIndex {
         let mut best: Option<Located> = None;
         for matches in rounds {
             for candidate in self.verified_hypotheses(&query, &matches, stage, fragment, verify_mask)? {
-                if best.as_ref().is_none_or(|b| score(&candidate) > score(b)) {
-                    best = Some(candidate);
-                }
+                keep_better(&mut best, Some(candidate));
             }
             if best.as_ref().is_some_and(|b| score(b) >= self.method.accept_score) {
                 break;
