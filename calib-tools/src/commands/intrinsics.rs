@@ -1,0 +1,111 @@
+//! `folio-calib intrinsics`: camera intrinsics from images of the ChArUco board.
+
+use anyhow::{bail, Context};
+use folio_calib::board::BoardSpec;
+use folio_calib::intrinsics::{Calibrator, IntrinsicsCalibration, OUTLIER_MARGIN_PX, OUTLIER_MEDIAN_FACTOR};
+use folio_calib::provenance::provenance_now;
+use opencv::imgcodecs;
+use opencv::prelude::*;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Calibrates the camera from images of the ChArUco board and writes the calibration file's
+/// camera section.
+///
+/// Take 10-30 images with the board filling a good part of the view, tilted 20-45 degrees in
+/// varied directions, reaching into the image corners. Images where the board is not found,
+/// with fewer than 6 corners, or whose reprojection error is an outlier (above
+/// max(3 x median, median + 1 px)) are rejected and listed. Prints a per-image table on stderr
+/// and a one-line JSON summary on stdout.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The board's config file (TOML), as written by `folio-calib board`.
+    #[arg(long)]
+    board: PathBuf,
+    /// The cell's calibration file (JSON); created if missing, other sections are kept.
+    #[arg(long)]
+    calibration: PathBuf,
+    /// Images of the board (all of one camera at one resolution).
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+}
+
+/// Detects the board in every image, calibrates and writes the result.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let spec = BoardSpec::load(&args.board)?;
+    let mut calibrator = Calibrator::new(&spec)?;
+    let mut corners = HashMap::new();
+    for path in &args.images {
+        let name = path.display().to_string();
+        let image = read_gray(path)?;
+        if let Ok(count) = calibrator.add_image(&name, &image)? {
+            corners.insert(name, count);
+        }
+    }
+    let result = calibrator.finish().context("calibration failed")?;
+    print_table(&result, &corners);
+    let summary = serde_json::json!({
+        "fx": result.intrinsics.fx,
+        "fy": result.intrinsics.fy,
+        "cx": result.intrinsics.cx,
+        "cy": result.intrinsics.cy,
+        "rms_px": result.rms_px,
+        "used": result.per_image_rms_px.len(),
+        "rejected": result.rejected.len(),
+    });
+    let mut inputs: Vec<&Path> = vec![&args.board];
+    inputs.extend(args.images.iter().map(PathBuf::as_path));
+    let camera = result.into_camera_calibration(provenance_now(&inputs));
+    super::update_calibration_file(&args.calibration, |file| file.camera = Some(camera))?;
+    println!("{summary}");
+    Ok(())
+}
+
+/// Reads an image as 8-bit gray, naming the file when it cannot.
+fn read_gray(path: &Path) -> anyhow::Result<Mat> {
+    let text = path
+        .to_str()
+        .with_context(|| format!("{} is not a UTF-8 path", path.display()))?;
+    let image = imgcodecs::imread(text, imgcodecs::IMREAD_GRAYSCALE)
+        .with_context(|| format!("cannot read image {}", path.display()))?;
+    if image.empty() {
+        bail!(
+            "cannot read image {} (missing, or not an image format OpenCV knows)",
+            path.display()
+        );
+    }
+    Ok(image)
+}
+
+/// The per-image table, on stderr: kept images with corners and RMS, then the rejected ones.
+fn print_table(result: &IntrinsicsCalibration, corners: &HashMap<String, usize>) {
+    let width = result
+        .per_image_rms_px
+        .iter()
+        .map(|(name, _)| name.len())
+        .chain(result.rejected.iter().map(|(name, _)| name.len()))
+        .max()
+        .unwrap_or(5)
+        .max(5);
+    eprintln!("{:<width$}  corners  rms_px  status", "image");
+    for (name, rms) in &result.per_image_rms_px {
+        let count = corners.get(name).copied().unwrap_or(0);
+        eprintln!("{name:<width$}  {count:>7}  {rms:>6.3}  used");
+    }
+    for (name, reason) in &result.rejected {
+        let count = corners.get(name).map_or("-".to_owned(), usize::to_string);
+        eprintln!("{name:<width$}  {count:>7}  {:>6}  rejected: {reason}", "-");
+    }
+    let i = &result.intrinsics;
+    eprintln!(
+        "fx {:.2} fy {:.2} cx {:.2} cy {:.2} distortion {:?}; RMS {:.3} px over {} images \
+         (outlier rule: max({OUTLIER_MEDIAN_FACTOR} x median, median + {OUTLIER_MARGIN_PX} px))",
+        i.fx,
+        i.fy,
+        i.cx,
+        i.cy,
+        i.distortion,
+        result.rms_px,
+        result.per_image_rms_px.len()
+    );
+}
