@@ -89,7 +89,10 @@ pub struct BenchReport {
 /// Rotation (degrees) and translation (millimetres) distance between two poses.
 fn pose_error(estimate: &Rigid3, truth: &Rigid3) -> (f64, f64) {
     let difference = estimate.inverse().then_after(truth);
-    (difference.angle_rad().to_degrees(), (estimate.translation() - truth.translation()).norm() * 1e3)
+    (
+        difference.angle_rad().to_degrees(),
+        (estimate.translation() - truth.translation()).norm() * 1e3,
+    )
 }
 
 /// Median of a non-empty list.
@@ -157,13 +160,16 @@ fn bench_hand_eye(settings: &BenchSettings) -> Result<Vec<HandEyeRow>> {
         let (time, result) = timed(settings.timing_repeats, || solve_hand_eye(samples, &params));
         folio.record(&problem, time, result.map(|s| (s.base_t_cam, s.tool_t_target)));
         let input = OpenCvHandEyeInput::new(samples)?;
-        for (tally, method) in [(&mut shah, OpenCvHandEyeMethod::Shah), (&mut li, OpenCvHandEyeMethod::Li)] {
+        for (tally, method) in [
+            (&mut shah, OpenCvHandEyeMethod::Shah),
+            (&mut li, OpenCvHandEyeMethod::Li),
+        ] {
             let (time, result) = timed(settings.timing_repeats, || input.solve(method));
             tally.record(&problem, time, result);
         }
     }
     Ok(vec![
-        folio.row("Folio (closed form + RANSAC + SE(3) LM)"),
+        folio.row("Folio (closed form + LTS/RANSAC + SE(3) LM)"),
         shah.row(OpenCvHandEyeMethod::Shah.name()),
         li.row(OpenCvHandEyeMethod::Li.name()),
     ])
@@ -184,7 +190,11 @@ fn homography_error(problem: &SyntheticHomography, h: &Matrix3<f64>) -> f64 {
 /// confidence and iteration limit.
 fn bench_homography(settings: &BenchSettings) -> Result<Vec<HomographyRow>> {
     let params = HomographyParams::default();
-    let methods = ["Folio (normalised DLT + LO-RANSAC + LM)", OpenCvHomographyMethod::Ransac.name(), OpenCvHomographyMethod::UsacMagsac.name()];
+    let methods = [
+        "Folio (normalised DLT + LO-RANSAC + LM)",
+        OpenCvHomographyMethod::Ransac.name(),
+        OpenCvHomographyMethod::UsacMagsac.name(),
+    ];
     let mut errors: Vec<Vec<f64>> = vec![Vec::new(); methods.len()];
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); methods.len()];
     let mut failures = vec![0; methods.len()];
@@ -193,12 +203,28 @@ fn bench_homography(settings: &BenchSettings) -> Result<Vec<HomographyRow>> {
         let (src, dst) = (&problem.src, &problem.dst);
         let iterations = i32::try_from(params.max_iterations).unwrap_or(i32::MAX);
         let runs: [(f64, Result<Matrix3<f64>>); 3] = [
-            timed(settings.timing_repeats, || estimate_homography(src, dst, &params).map(|e| e.h)),
             timed(settings.timing_repeats, || {
-                opencv_homography(src, dst, OpenCvHomographyMethod::Ransac, params.threshold_px, params.confidence, iterations)
+                estimate_homography(src, dst, &params).map(|e| e.h)
             }),
             timed(settings.timing_repeats, || {
-                opencv_homography(src, dst, OpenCvHomographyMethod::UsacMagsac, params.threshold_px, params.confidence, iterations)
+                opencv_homography(
+                    src,
+                    dst,
+                    OpenCvHomographyMethod::Ransac,
+                    params.threshold_px,
+                    params.confidence,
+                    iterations,
+                )
+            }),
+            timed(settings.timing_repeats, || {
+                opencv_homography(
+                    src,
+                    dst,
+                    OpenCvHomographyMethod::UsacMagsac,
+                    params.threshold_px,
+                    params.confidence,
+                    iterations,
+                )
             }),
         ];
         for (k, (time, result)) in runs.into_iter().enumerate() {
@@ -245,19 +271,32 @@ impl BenchReport {
             noise.corner_px,
             noise.outlier_share * 100.0
         );
-        let _ = writeln!(out, "Hand-eye, {} samples (mean errors against the truth):\n", settings.hand_eye_samples);
+        let _ = writeln!(
+            out,
+            "Hand-eye, {} samples (mean errors against the truth):\n",
+            settings.hand_eye_samples
+        );
         let _ = writeln!(out, "| method | base_T_cam rot (°) | base_T_cam trans (mm) | tool_T_target rot (°) | tool_T_target trans (mm) | median time (µs) | failures |");
         let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|---:|");
         for r in &self.hand_eye {
             let _ = writeln!(
                 out,
                 "| {} | {:.4} | {:.3} | {:.4} | {:.3} | {:.1} | {} |",
-                r.method, r.cam_rotation_deg, r.cam_translation_mm, r.target_rotation_deg, r.target_translation_mm, r.median_us, r.failures
+                r.method,
+                r.cam_rotation_deg,
+                r.cam_translation_mm,
+                r.target_rotation_deg,
+                r.target_translation_mm,
+                r.median_us,
+                r.failures
             );
         }
         if let Some((folio, others)) = self.hand_eye.split_first() {
             let _ = writeln!(out, "\nRatios Folio / OpenCV (below 1: Folio better):\n");
-            let _ = writeln!(out, "| against | base_T_cam rot | base_T_cam trans | tool_T_target rot | tool_T_target trans | time |");
+            let _ = writeln!(
+                out,
+                "| against | base_T_cam rot | base_T_cam trans | tool_T_target rot | tool_T_target trans | time |"
+            );
             let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
             for o in others {
                 let _ = writeln!(
@@ -273,11 +312,22 @@ impl BenchReport {
             }
         }
         let (cols, rows) = settings.pattern_grid;
-        let _ = writeln!(out, "\nHomography, {} correspondences (RMS transfer error against the truth):\n", cols * rows);
-        let _ = writeln!(out, "| method | mean RMS error (px) | worst trial (px) | median time (µs) | failures |");
+        let _ = writeln!(
+            out,
+            "\nHomography, {} correspondences (RMS transfer error against the truth):\n",
+            cols * rows
+        );
+        let _ = writeln!(
+            out,
+            "| method | mean RMS error (px) | worst trial (px) | median time (µs) | failures |"
+        );
         let _ = writeln!(out, "|---|---:|---:|---:|---:|");
         for r in &self.homography {
-            let _ = writeln!(out, "| {} | {:.4} | {:.4} | {:.1} | {} |", r.method, r.rms_error_px, r.worst_error_px, r.median_us, r.failures);
+            let _ = writeln!(
+                out,
+                "| {} | {:.4} | {:.4} | {:.1} | {} |",
+                r.method, r.rms_error_px, r.worst_error_px, r.median_us, r.failures
+            );
         }
         if let Some((folio, others)) = self.homography.split_first() {
             let _ = writeln!(out, "\nRatios Folio / OpenCV (below 1: Folio better):\n");

@@ -10,6 +10,7 @@ use crate::error::{CalibError, Result};
 use nalgebra::{Matrix3, Point3};
 use opencv::aruco::{self, CharucoBoard, Dictionary};
 use opencv::core::{self, Mat, Ptr, Size};
+use opencv::imgcodecs;
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -94,7 +95,8 @@ impl BoardSpec {
         let in_file = |problem: String| CalibError::Invalid(format!("board config {}: {problem}", path.display()));
         let text = std::fs::read_to_string(path).map_err(|e| in_file(format!("cannot read it: {e}")))?;
         let spec: Self = toml::from_str(&text).map_err(|e| in_file(e.to_string().trim_end().to_owned()))?;
-        spec.validate().map_err(|e| in_file(e.to_string()))?;
+        spec.validate()
+            .map_err(|e| in_context(e, &format!("board config {}", path.display())))?;
         Ok(spec)
     }
 
@@ -245,6 +247,25 @@ impl BoardSpec {
         // i.e. at margin - 0.5 when pixel centres are integers.
         let offset = f64::from(margin_px) - 0.5;
         Matrix3::new(scale, 0.0, offset, 0.0, scale, offset, 0.0, 0.0, 1.0)
+    }
+}
+
+/// Writes an image file (format from the extension, e.g. `.png`); errors name the file.
+pub fn save_image(path: &Path, image: &Mat) -> Result<()> {
+    let cannot = |why: String| CalibError::Invalid(format!("cannot write {}: {why}", path.display()));
+    let text = path.to_str().ok_or_else(|| cannot("the path is not UTF-8".into()))?;
+    match imgcodecs::imwrite(text, image, &core::Vector::new()) {
+        Ok(true) => Ok(()),
+        Ok(false) => Err(cannot("OpenCV could not write it (does the folder exist?)".into())),
+        Err(e) => Err(cannot(e.message)),
+    }
+}
+
+/// Puts `context` in front of an invalid-input error's problem (other errors pass unchanged).
+pub(crate) fn in_context(error: CalibError, context: &str) -> CalibError {
+    match error {
+        CalibError::Invalid(problem) => CalibError::Invalid(format!("{context}: {problem}")),
+        other => other,
     }
 }
 

@@ -143,7 +143,10 @@ pub fn solve_hand_eye(samples: &[HandEyeSample], params: &HandEyeParams) -> Resu
     for _ in 0..4 {
         let kept: Vec<HandEyeSample> = inliers.iter().map(|&i| samples[i]).collect();
         check_motion_diversity(&kept).map_err(|e| {
-            CalibError::Degenerate(format!("after dropping {} outlier samples: {e}", samples.len() - kept.len()))
+            CalibError::Degenerate(format!(
+                "after dropping {} outlier samples: {e}",
+                samples.len() - kept.len()
+            ))
         })?;
         let start = match solution {
             Some(previous) => previous,
@@ -174,12 +177,20 @@ pub fn solve_hand_eye(samples: &[HandEyeSample], params: &HandEyeParams) -> Resu
 
 /// Rejects settings that would make the solver meaningless.
 fn check_params(params: &HandEyeParams) -> Result<()> {
-    let positive = [params.rotation_noise_deg, params.translation_noise_mm, params.outlier_sigmas];
+    let positive = [
+        params.rotation_noise_deg,
+        params.translation_noise_mm,
+        params.outlier_sigmas,
+    ];
     if positive.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-        return Err(CalibError::Invalid("noise levels and the outlier threshold must be positive".into()));
+        return Err(CalibError::Invalid(
+            "noise levels and the outlier threshold must be positive".into(),
+        ));
     }
     if !(0.0..1.0).contains(&params.confidence) || params.max_hypotheses == 0 {
-        return Err(CalibError::Invalid("RANSAC confidence must be in [0, 1) and hypotheses at least 1".into()));
+        return Err(CalibError::Invalid(
+            "RANSAC confidence must be in [0, 1) and hypotheses at least 1".into(),
+        ));
     }
     Ok(())
 }
@@ -195,7 +206,12 @@ pub fn check_motion_diversity(samples: &[HandEyeSample]) -> Result<()> {
         });
     }
     for (i, s) in samples.iter().enumerate() {
-        let values = s.base_t_tool.to_rows().into_iter().chain(s.cam_t_target.to_rows()).flatten();
+        let values = s
+            .base_t_tool
+            .to_rows()
+            .into_iter()
+            .chain(s.cam_t_target.to_rows())
+            .flatten();
         if values.into_iter().any(|v| !v.is_finite()) {
             return Err(CalibError::NotFinite(format!("hand-eye sample {i}")));
         }
@@ -286,7 +302,9 @@ fn closed_form_rotations(samples: &[HandEyeSample]) -> Result<(Rotation3<f64>, R
 fn nearest_rotation(m: &Matrix3<f64>) -> Result<Rotation3<f64>> {
     let svd = m.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(CalibError::Degenerate("cannot orthonormalise the rotation estimate".into()));
+        return Err(CalibError::Degenerate(
+            "cannot orthonormalise the rotation estimate".into(),
+        ));
     };
     let mut correction = Matrix3::identity();
     correction[(2, 2)] = (u * v_t).determinant().signum();
@@ -317,7 +335,10 @@ fn closed_form_translations(samples: &[HandEyeSample], rot_y: &Rotation3<f64>) -
         .llt(Side::Lower)
         .map_err(|_| CalibError::Degenerate("the translations are not determined by these robot poses".into()))?;
     let t = cholesky.solve(&rhs);
-    Ok((Vector3::new(t[(0, 0)], t[(1, 0)], t[(2, 0)]), Vector3::new(t[(3, 0)], t[(4, 0)], t[(5, 0)])))
+    Ok((
+        Vector3::new(t[(0, 0)], t[(1, 0)], t[(2, 0)]),
+        Vector3::new(t[(3, 0)], t[(4, 0)], t[(5, 0)]),
+    ))
 }
 
 /// Expected noise in the units of the residuals, and the outlier thresholds.
@@ -367,11 +388,17 @@ fn consistent_samples(samples: &[HandEyeSample], solution: &(Rigid3, Rigid3), no
 /// Gross outliers pull the all-sample fit but still sit among its largest residuals, so the
 /// better half is almost always clean; RANSAC backs this up when it is not.
 fn trimmed_inliers(samples: &[HandEyeSample], initial: &(Rigid3, Rigid3), noise: &NoiseScale) -> Vec<usize> {
-    let mut order: Vec<(f64, usize)> =
-        samples.iter().enumerate().map(|(i, s)| (noise.normalised_error(s, initial), i)).collect();
+    let mut order: Vec<(f64, usize)> = samples
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (noise.normalised_error(s, initial), i))
+        .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let better_half: Vec<HandEyeSample> =
-        order.iter().take(samples.len() / 2 + 1).map(|&(_, i)| samples[i]).collect();
+    let better_half: Vec<HandEyeSample> = order
+        .iter()
+        .take(samples.len() / 2 + 1)
+        .map(|&(_, i)| samples[i])
+        .collect();
     match closed_form(&better_half) {
         Ok(fit) => consistent_samples(samples, &fit, noise),
         Err(_) => Vec::new(),
@@ -387,7 +414,10 @@ fn ransac_inliers(samples: &[HandEyeSample], params: &HandEyeParams, noise: &Noi
     let mut drawn = 0;
     while drawn < needed.min(params.max_hypotheses) {
         drawn += 1;
-        let triple: Vec<HandEyeSample> = sample(&mut rng, samples.len(), MIN_SAMPLES).iter().map(|i| samples[i]).collect();
+        let triple: Vec<HandEyeSample> = sample(&mut rng, samples.len(), MIN_SAMPLES)
+            .iter()
+            .map(|i| samples[i])
+            .collect();
         if check_motion_diversity(&triple).is_err() {
             continue;
         }
@@ -498,7 +528,10 @@ impl LeastSquaresProblem for JointRefinement<'_> {
             tool_t_target.rotation() * Rotation3::new(part(0)),
             tool_t_target.translation() + part(3),
         );
-        let base_t_cam = Rigid3::from_parts(Rotation3::new(part(6)) * base_t_cam.rotation(), base_t_cam.translation() + part(9));
+        let base_t_cam = Rigid3::from_parts(
+            Rotation3::new(part(6)) * base_t_cam.rotation(),
+            base_t_cam.translation() + part(9),
+        );
         (base_t_cam, tool_t_target)
     }
 }
@@ -529,7 +562,8 @@ fn summarise(samples: &[HandEyeSample], solution: (Rigid3, Rigid3), inliers: &[u
         })
         .collect();
     let kept: Vec<&SampleResidual> = residuals.iter().filter(|r| r.inlier).collect();
-    let rms = |f: fn(&SampleResidual) -> f64| (kept.iter().map(|r| f(r).powi(2)).sum::<f64>() / kept.len() as f64).sqrt();
+    let rms =
+        |f: fn(&SampleResidual) -> f64| (kept.iter().map(|r| f(r).powi(2)).sum::<f64>() / kept.len() as f64).sqrt();
     HandEyeSolution {
         base_t_cam,
         tool_t_target,

@@ -11,6 +11,7 @@
 
 use crate::error::{CalibError, Result};
 use crate::least_squares::{self, LeastSquaresProblem, LevenbergMarquardt};
+use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use nalgebra::{Matrix3, Point2, Vector3};
 use rand::seq::index::sample;
@@ -69,7 +70,11 @@ pub fn transfer(h: &Matrix3<f64>, p: &Point2<f64>) -> Point2<f64> {
 /// points, non-finite values, repeated points and collinear point sets.
 pub fn check_correspondences(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Result<()> {
     if src.len() != dst.len() {
-        return Err(CalibError::Invalid(format!("{} src points but {} dst points", src.len(), dst.len())));
+        return Err(CalibError::Invalid(format!(
+            "{} src points but {} dst points",
+            src.len(),
+            dst.len()
+        )));
     }
     if src.len() < MIN_CORRESPONDENCES {
         return Err(CalibError::TooFew {
@@ -83,7 +88,9 @@ pub fn check_correspondences(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Result
             return Err(CalibError::NotFinite(format!("{side} point {i}")));
         }
         if let Some((a, b)) = first_repeat(points) {
-            return Err(CalibError::Degenerate(format!("{side} points {a} and {b} are the same point")));
+            return Err(CalibError::Degenerate(format!(
+                "{side} points {a} and {b} are the same point"
+            )));
         }
         if is_collinear(points) {
             return Err(CalibError::Degenerate(format!("the {side} points all lie on one line")));
@@ -95,14 +102,25 @@ pub fn check_correspondences(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Result
 /// The first pair of indices whose points coincide.
 fn first_repeat(points: &[Point2<f64>]) -> Option<(usize, usize)> {
     let mut order: Vec<usize> = (0..points.len()).collect();
-    order.sort_by(|&a, &b| points[a].x.total_cmp(&points[b].x).then(points[a].y.total_cmp(&points[b].y)));
-    order.windows(2).find(|w| points[w[0]] == points[w[1]]).map(|w| (w[0].min(w[1]), w[0].max(w[1])))
+    order.sort_by(|&a, &b| {
+        points[a]
+            .x
+            .total_cmp(&points[b].x)
+            .then(points[a].y.total_cmp(&points[b].y))
+    });
+    order
+        .windows(2)
+        .find(|w| points[w[0]] == points[w[1]])
+        .map(|w| (w[0].min(w[1]), w[0].max(w[1])))
 }
 
 /// Whether the points' second principal spread is negligible against the first.
 fn is_collinear(points: &[Point2<f64>]) -> bool {
     let n = points.len() as f64;
-    let mean = points.iter().fold(Vector3::zeros(), |acc, p| acc + Vector3::new(p.x, p.y, 0.0)) / n;
+    let mean = points
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + Vector3::new(p.x, p.y, 0.0))
+        / n;
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     for p in points {
         let (dx, dy) = (p.x - mean.x, p.y - mean.y);
@@ -120,8 +138,16 @@ fn is_collinear(points: &[Point2<f64>]) -> bool {
 fn normaliser(points: &[Point2<f64>]) -> Matrix3<f64> {
     let n = points.len() as f64;
     let (cx, cy) = points.iter().fold((0.0, 0.0), |(x, y), p| (x + p.x / n, y + p.y / n));
-    let mean_distance = points.iter().map(|p| ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt()).sum::<f64>() / n;
-    let s = if mean_distance > 0.0 { std::f64::consts::SQRT_2 / mean_distance } else { 1.0 };
+    let mean_distance = points
+        .iter()
+        .map(|p| ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt())
+        .sum::<f64>()
+        / n;
+    let s = if mean_distance > 0.0 {
+        std::f64::consts::SQRT_2 / mean_distance
+    } else {
+        1.0
+    };
     Matrix3::new(s, 0.0, -s * cx, 0.0, s, -s * cy, 0.0, 0.0, 1.0)
 }
 
@@ -171,18 +197,27 @@ fn denormalise(h_n: &Matrix3<f64>, t_src: &Matrix3<f64>, t_dst: &Matrix3<f64>) -
 fn scaled(h: &Matrix3<f64>) -> Result<Matrix3<f64>> {
     let norm = h.norm();
     if !norm.is_finite() || norm == 0.0 {
-        return Err(CalibError::Degenerate("the homography estimate is zero or not finite".into()));
+        return Err(CalibError::Degenerate(
+            "the homography estimate is zero or not finite".into(),
+        ));
     }
     let unit = h / norm;
     if unit.determinant().abs() < 1e-14 {
         return Err(CalibError::Degenerate("the homography estimate is singular".into()));
     }
-    Ok(if unit[(2, 2)].abs() > 1e-8 { unit / unit[(2, 2)] } else { unit })
+    Ok(if unit[(2, 2)].abs() > 1e-8 {
+        unit / unit[(2, 2)]
+    } else {
+        unit
+    })
 }
 
 /// Squared forward transfer errors of every correspondence under `h`.
 fn squared_errors(h: &Matrix3<f64>, src: &[Point2<f64>], dst: &[Point2<f64>]) -> Vec<f64> {
-    src.iter().zip(dst).map(|(s, d)| (transfer(h, s) - d).norm_squared()).collect()
+    src.iter()
+        .zip(dst)
+        .map(|(s, d)| (transfer(h, s) - d).norm_squared())
+        .collect()
 }
 
 /// MSAC cost (truncated squared error) and inlier indices at threshold² `limit`.
@@ -203,11 +238,49 @@ struct RobustSearch<'a> {
     limit: f64,
 }
 
+/// The homography through exactly four normalised correspondences, with `h₃₃ = 1`: an 8×8
+/// linear solve, much cheaper than the eigen-decomposition; `None` if the system is singular
+/// (for example when the normalised origin maps to infinity).
+fn four_point_homography(src: &[Point2<f64>], dst: &[Point2<f64>], indices: &[usize]) -> Option<Matrix3<f64>> {
+    let mut a = Mat::<f64>::zeros(8, 8);
+    let mut b = Mat::<f64>::zeros(8, 1);
+    for (k, &i) in indices.iter().enumerate() {
+        let (x, y, u, v) = (src[i].x, src[i].y, dst[i].x, dst[i].y);
+        let rows = [
+            [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y],
+            [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y],
+        ];
+        for (r, row) in rows.iter().enumerate() {
+            for (c, &value) in row.iter().enumerate() {
+                a[(2 * k + r, c)] = value;
+            }
+        }
+        b[(2 * k, 0)] = u;
+        b[(2 * k + 1, 0)] = v;
+    }
+    let h = a.partial_piv_lu().solve(&b);
+    let h = Matrix3::new(
+        h[(0, 0)],
+        h[(1, 0)],
+        h[(2, 0)],
+        h[(3, 0)],
+        h[(4, 0)],
+        h[(5, 0)],
+        h[(6, 0)],
+        h[(7, 0)],
+        1.0,
+    );
+    h.iter().all(|v| v.is_finite()).then_some(h)
+}
+
 impl RobustSearch<'_> {
-    /// A hypothesis from a subset: DLT in the normalised frame, then back to pixels, with its
-    /// cost and inliers.
+    /// A hypothesis from a subset: DLT in the normalised frame (the 8×8 solve for a minimal
+    /// sample), then back to pixels, with its cost and inliers.
     fn fit(&self, indices: &[usize]) -> Option<(Matrix3<f64>, f64, Vec<usize>)> {
-        let h_n = dlt_normalised(&self.src_n, &self.dst_n, indices).ok()?;
+        let h_n = match indices.len() {
+            MIN_CORRESPONDENCES => four_point_homography(&self.src_n, &self.dst_n, indices)?,
+            _ => dlt_normalised(&self.src_n, &self.dst_n, indices).ok()?,
+        };
         let h = denormalise(&h_n, &self.t_src, &self.t_dst).ok()?;
         let (cost, inliers) = score(&squared_errors(&h, self.src, self.dst), self.limit);
         Some((h, cost, inliers))
@@ -224,7 +297,9 @@ impl RobustSearch<'_> {
             }
             let Some(candidate) = self.fit(&inliers) else { break };
             let widened = squared_errors(&candidate.0, self.src, self.dst);
-            inliers = (0..widened.len()).filter(|&i| widened[i] <= self.limit * factor * factor).collect();
+            inliers = (0..widened.len())
+                .filter(|&i| widened[i] <= self.limit * factor * factor)
+                .collect();
             if candidate.1 < best.1 {
                 best = candidate;
             }
@@ -255,10 +330,17 @@ fn draws_needed(inlier_share: f64, confidence: f64) -> usize {
 }
 
 /// The robust homography `dst ~ H · src`: LO-RANSAC, then symmetric-transfer refinement.
-pub fn estimate_homography(src: &[Point2<f64>], dst: &[Point2<f64>], params: &HomographyParams) -> Result<HomographyEstimate> {
+pub fn estimate_homography(
+    src: &[Point2<f64>],
+    dst: &[Point2<f64>],
+    params: &HomographyParams,
+) -> Result<HomographyEstimate> {
     check_correspondences(src, dst)?;
     if !(params.threshold_px.is_finite() && params.threshold_px > 0.0) {
-        return Err(CalibError::Invalid(format!("threshold {} px must be positive", params.threshold_px)));
+        return Err(CalibError::Invalid(format!(
+            "threshold {} px must be positive",
+            params.threshold_px
+        )));
     }
     let t_src = normaliser(src);
     let t_dst = normaliser(dst);
@@ -281,11 +363,22 @@ pub fn estimate_homography(src: &[Point2<f64>], dst: &[Point2<f64>], params: &Ho
         if minimal_sample_degenerate(src, &indices) || minimal_sample_degenerate(dst, &indices) {
             continue;
         }
-        let Some(candidate) = search.fit(&indices) else { continue };
-        if best.as_ref().is_none_or(|b| candidate.1 < b.1) {
-            let optimised = search.locally_optimise(candidate);
-            needed = draws_needed(optimised.2.len() as f64 / src.len() as f64, params.confidence);
-            best = Some(optimised);
+        let Some(candidate) = search.fit(&indices) else {
+            continue;
+        };
+        // Local optimisation only for a hypothesis that finds more inliers than the best so
+        // far: a slightly lower cost with the same support would converge to the same fit.
+        match &best {
+            Some(b) if candidate.2.len() <= b.2.len() => {
+                if candidate.1 < b.1 {
+                    best = Some(candidate);
+                }
+            }
+            _ => {
+                let optimised = search.locally_optimise(candidate);
+                needed = draws_needed(optimised.2.len() as f64 / src.len() as f64, params.confidence);
+                best = Some(optimised);
+            }
         }
     }
     let Some((h, _, inliers)) = best.filter(|b| b.2.len() >= MIN_CORRESPONDENCES) else {
@@ -298,9 +391,16 @@ pub fn estimate_homography(src: &[Point2<f64>], dst: &[Point2<f64>], params: &Ho
     let refined = refine(src, dst, &inliers, h);
     let errors = squared_errors(&refined, src, dst);
     let inlier_flags: Vec<bool> = errors.iter().map(|&e| e <= search.limit).collect();
-    let kept: Vec<f64> = errors.iter().zip(&inlier_flags).filter(|(_, &keep)| keep).map(|(e, _)| *e).collect();
+    let kept: Vec<f64> = errors
+        .iter()
+        .zip(&inlier_flags)
+        .filter(|(_, &keep)| keep)
+        .map(|(e, _)| *e)
+        .collect();
     if kept.len() < MIN_CORRESPONDENCES {
-        return Err(CalibError::NoConsensus("the refined homography keeps fewer than four inliers".into()));
+        return Err(CalibError::NoConsensus(
+            "the refined homography keeps fewer than four inliers".into(),
+        ));
     }
     Ok(HomographyEstimate {
         h: refined,
@@ -325,8 +425,28 @@ fn projection_residual(m: &Matrix3<f64>, p: &Point2<f64>, q: &Point2<f64>) -> ([
     let inv = 1.0 / w.z;
     let (x, y) = (p.x, p.y);
     let jacobian = [
-        [x * inv, y * inv, inv, 0.0, 0.0, 0.0, -u * x * inv, -u * y * inv, -u * inv],
-        [0.0, 0.0, 0.0, x * inv, y * inv, inv, -v * x * inv, -v * y * inv, -v * inv],
+        [
+            x * inv,
+            y * inv,
+            inv,
+            0.0,
+            0.0,
+            0.0,
+            -u * x * inv,
+            -u * y * inv,
+            -u * inv,
+        ],
+        [
+            0.0,
+            0.0,
+            0.0,
+            x * inv,
+            y * inv,
+            inv,
+            -v * x * inv,
+            -v * y * inv,
+            -v * inv,
+        ],
     ];
     ([u - q.x, v - q.y], jacobian)
 }

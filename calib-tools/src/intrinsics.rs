@@ -26,7 +26,8 @@ use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use opencv::aruco::{self, Board, CharucoBoard, DetectorParameters, Dictionary};
 use opencv::core::{self, Mat, Point2f, Point3d, Ptr, Size, TermCriteria, Vector};
 use opencv::prelude::*;
-use opencv::{calib3d, imgproc};
+use opencv::{calib3d, imgcodecs, imgproc};
+use std::path::Path;
 
 /// Fewest ChArUco corners for an image to take part in a calibration or a pose estimate.
 pub const MIN_CORNERS: usize = 6;
@@ -44,6 +45,9 @@ pub const OUTLIER_MARGIN_PX: f64 = 0.5;
 /// Rounds of outlier rejection: a strong outlier inflates the others' errors and can hide a
 /// weaker one, which the next round, without it, finds.
 pub const MAX_REJECTION_ROUNDS: usize = 3;
+
+/// A corner is interpolated only where this many of the markers next to it are found.
+const MIN_ADJACENT_MARKERS: i32 = 2;
 
 /// Smallest half-width of the corner refinement window, pixels.
 const MIN_REFINE_HALF_WINDOW: i32 = 2;
@@ -105,7 +109,7 @@ impl CharucoDetector {
                 &mut ids,
                 &core::no_array(),
                 &core::no_array(),
-                2,
+                MIN_ADJACENT_MARKERS,
             )?;
         }
         let mut found = CharucoCorners {
@@ -148,6 +152,20 @@ impl CharucoDetector {
         }
         Ok((corners, ids))
     }
+}
+
+/// Reads an image file as 8-bit gray; errors name the file.
+pub fn load_gray(path: &Path) -> Result<Mat> {
+    let cannot = |why: &str| CalibError::Invalid(format!("cannot read image {}: {why}", path.display()));
+    if !path.is_file() {
+        return Err(cannot("no such file"));
+    }
+    let text = path.to_str().ok_or_else(|| cannot("the path is not UTF-8"))?;
+    let image = imgcodecs::imread(text, imgcodecs::IMREAD_GRAYSCALE)?;
+    if image.empty() {
+        return Err(cannot("not an image format OpenCV can decode"));
+    }
+    Ok(image)
 }
 
 /// The image as 8-bit gray (a copy when it is colour).
@@ -299,23 +317,8 @@ impl Calibrator {
         let size = self.image_size.unwrap_or_default();
         let mut kept = std::mem::take(&mut self.views);
         for _ in 0..MAX_REJECTION_ROUNDS {
-            let errors = leave_one_out_errors(&self.detector, &kept, size)?;
-            let (limit, median) = (outlier_limit(&errors), median(&errors));
             let before = kept.len();
-            let mut still_kept = Vec::with_capacity(before);
-            for (view, error) in kept.into_iter().zip(&errors) {
-                if *error > limit {
-                    let reason = format!(
-                        "outlier: RMS {error:.2} px under the other images' calibration, above the limit \
-                         {limit:.2} px (max of {OUTLIER_MEDIAN_FACTOR} × median {median:.2} px, median + \
-                         {OUTLIER_MARGIN_PX} px)"
-                    );
-                    self.rejected.push((view.index, view.name, reason));
-                } else {
-                    still_kept.push(view);
-                }
-            }
-            kept = still_kept;
+            kept = self.reject_outliers(kept, size)?;
             if kept.len() == before {
                 break;
             }
@@ -333,12 +336,32 @@ impl Calibrator {
                 .collect(),
         })
     }
+
+    /// One round of outlier rejection: records the outliers among `views`, returns the rest.
+    fn reject_outliers(&mut self, views: Vec<View>, size: Size) -> Result<Vec<View>> {
+        let errors = leave_one_out_errors(&self.detector, &views, size)?;
+        let (limit, median) = (outlier_limit(&errors), median(&errors));
+        let mut kept = Vec::with_capacity(views.len());
+        for (view, error) in views.into_iter().zip(&errors) {
+            if *error > limit {
+                let reason = format!(
+                    "outlier: RMS {error:.2} px under the other images' calibration, above the limit {limit:.2} px \
+                     (max of {OUTLIER_MEDIAN_FACTOR} × median {median:.2} px, median + {OUTLIER_MARGIN_PX} px)"
+                );
+                self.rejected.push((view.index, view.name, reason));
+            } else {
+                kept.push(view);
+            }
+        }
+        Ok(kept)
+    }
 }
 
 /// Each view's RMS reprojection error when its pose is fitted with the intrinsics calibrated
 /// from all the other views: a bad view cannot hide by pulling the intrinsics towards itself.
 /// All zeros (nothing judged) when too few views are left without one; a view without which
-/// the others give no plausible camera counts as fitting (it is needed).
+/// the others give no plausible camera counts as fitting (it is needed); a view whose pose
+/// cannot be fitted counts as infinitely bad.
 fn leave_one_out_errors(detector: &CharucoDetector, views: &[View], size: Size) -> Result<Vec<f64>> {
     if views.len() <= MIN_IMAGES {
         return Ok(vec![0.0; views.len()]);
@@ -359,7 +382,8 @@ fn leave_one_out_errors(detector: &CharucoDetector, views: &[View], size: Size) 
             }
             Err(other) => return Err(other),
         };
-        errors.push(solve_pose(&view.corners, detector.spec(), &camera)?.rms_px);
+        let fit = solve_pose(&view.corners, detector.spec(), &camera);
+        errors.push(fit.map_or(f64::INFINITY, |pose| pose.rms_px));
     }
     Ok(errors)
 }
@@ -421,7 +445,6 @@ fn calibrate_views(detector: &CharucoDetector, views: &[&View], size: Size) -> R
         &mut std_extrinsics,
         &mut per_view,
     )?;
-
     let per_view_rms = (0..views.len())
         .map(|i| Ok(*per_view.at::<f64>(i32::try_from(i).unwrap_or(i32::MAX))?))
         .collect::<Result<Vec<f64>>>()?;

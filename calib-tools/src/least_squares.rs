@@ -61,7 +61,11 @@ pub struct Refined<P> {
 impl LevenbergMarquardt {
     /// Refines `start` by damped Gauss–Newton steps; never returns parameters worse than the
     /// start.
-    pub fn minimise<Problem: LeastSquaresProblem>(&self, problem: &Problem, start: Problem::Params) -> Refined<Problem::Params> {
+    pub fn minimise<Problem: LeastSquaresProblem>(
+        &self,
+        problem: &Problem,
+        start: Problem::Params,
+    ) -> Refined<Problem::Params> {
         let n = problem.step_len();
         let mut params = start;
         let mut jtj = Mat::<f64>::zeros(n, n);
@@ -92,7 +96,11 @@ impl LevenbergMarquardt {
                 }
             }
         }
-        Refined { params, cost, iterations }
+        Refined {
+            params,
+            cost,
+            iterations,
+        }
     }
 }
 
@@ -176,7 +184,11 @@ mod tests {
         }
 
         fn cost(&self, p: &[f64; 2]) -> f64 {
-            self.xs.iter().zip(&self.ys).map(|(&x, &y)| 0.5 * (p[0] * (p[1] * x).exp() - y).powi(2)).sum()
+            self.xs
+                .iter()
+                .zip(&self.ys)
+                .map(|(&x, &y)| 0.5 * (p[0] * (p[1] * x).exp() - y).powi(2))
+                .sum()
         }
 
         fn apply_step(&self, p: &[f64; 2], step: &[f64]) -> [f64; 2] {

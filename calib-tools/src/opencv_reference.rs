@@ -132,7 +132,12 @@ pub fn opencv_homography(
     confidence: f64,
     max_iterations: i32,
 ) -> Result<Matrix3<f64>> {
-    let to_vector = |points: &[Point2<f64>]| points.iter().map(|p| Point2d::new(p.x, p.y)).collect::<Vector<Point2d>>();
+    let to_vector = |points: &[Point2<f64>]| {
+        points
+            .iter()
+            .map(|p| Point2d::new(p.x, p.y))
+            .collect::<Vector<Point2d>>()
+    };
     let flag = match method {
         OpenCvHomographyMethod::Ransac => calib3d::RANSAC,
         OpenCvHomographyMethod::UsacMagsac => calib3d::USAC_MAGSAC,
@@ -148,9 +153,14 @@ pub fn opencv_homography(
         confidence,
     )?;
     if h.rows() != 3 || h.cols() != 3 {
-        return Err(CalibError::NoConsensus(format!("{} found no homography", method.name())));
+        return Err(CalibError::NoConsensus(format!(
+            "{} found no homography",
+            method.name()
+        )));
     }
-    Ok(Matrix3::from_fn(|i, j| h.at_2d::<f64>(i as i32, j as i32).copied().unwrap_or(f64::NAN)))
+    Ok(Matrix3::from_fn(|i, j| {
+        h.at_2d::<f64>(i as i32, j as i32).copied().unwrap_or(f64::NAN)
+    }))
 }
 
 #[cfg(test)]
@@ -167,8 +177,14 @@ mod tests {
             let (base_t_cam, tool_t_target) = input.solve(method).unwrap();
             let cam_error = base_t_cam.inverse().then_after(&problem.base_t_cam);
             let target_error = tool_t_target.inverse().then_after(&problem.tool_t_target);
-            assert!(cam_error.angle_rad() < 1e-6 && cam_error.translation().norm() < 1e-6, "{method:?}");
-            assert!(target_error.angle_rad() < 1e-6 && target_error.translation().norm() < 1e-6, "{method:?}");
+            assert!(
+                cam_error.angle_rad() < 1e-6 && cam_error.translation().norm() < 1e-6,
+                "{method:?}"
+            );
+            assert!(
+                target_error.angle_rad() < 1e-6 && target_error.translation().norm() < 1e-6,
+                "{method:?}"
+            );
         }
     }
 }

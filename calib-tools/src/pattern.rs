@@ -10,7 +10,7 @@
 //! a different bit size than the paper board's usual 5×5 ones, so that a paper board lying in
 //! view cannot be mistaken for the projected one.
 
-use crate::board::{BoardSpec, MIN_PX_PER_SQUARE};
+use crate::board::{in_context, BoardSpec, MIN_PX_PER_SQUARE};
 use crate::error::{CalibError, Result};
 use crate::intrinsics::CharucoDetector;
 use opencv::core::{self, Mat, Rect, Scalar};
@@ -57,13 +57,13 @@ pub struct ProjectorPattern {
 impl ProjectorPattern {
     /// The pattern for a `width` × `height` projector.
     pub fn new(width: u32, height: u32) -> Result<Self> {
-        let in_context = |e: CalibError| CalibError::Invalid(format!("projector pattern for {width}x{height}: {e}"));
+        let context = format!("projector pattern for {width}x{height}");
         let (short, long) = (width.min(height), width.max(height));
         let square_px = (FILL * f64::from(short) / f64::from(SHORT_SIDE_SQUARES)).floor() as u32;
         if square_px < MIN_PX_PER_SQUARE {
-            return Err(in_context(CalibError::Invalid(format!(
-                "squares would be {square_px} px, at least {MIN_PX_PER_SQUARE} px needed"
-            ))));
+            return Err(CalibError::Invalid(format!(
+                "{context}: squares would be {square_px} px, at least {MIN_PX_PER_SQUARE} px needed"
+            )));
         }
         let long_squares = (FILL * f64::from(long) / f64::from(square_px)).floor() as u32;
         let (squares_x, squares_y) = if width >= height {
@@ -78,7 +78,7 @@ impl ProjectorPattern {
             marker_length_m: (MARKER_FRACTION * f64::from(square_px)).round(),
             dictionary: PATTERN_DICTIONARY.into(),
         };
-        spec.validate().map_err(in_context)?;
+        spec.validate().map_err(|e| in_context(e, &context))?;
         let origin = (
             (width - squares_x * square_px) / 2,
             (height - squares_y * square_px) / 2,

@@ -56,7 +56,9 @@ pub fn fit_plane(points: &[Point3<f64>]) -> Result<PlaneFit> {
         return Err(CalibError::Degenerate("all table points are the same point".into()));
     }
     if middle <= COLLINEAR_SPREAD * largest {
-        return Err(CalibError::Degenerate("the table points lie on one line: a plane needs points off it".into()));
+        return Err(CalibError::Degenerate(
+            "the table points lie on one line: a plane needs points off it".into(),
+        ));
     }
     let least = eigen.U().col(0);
     let mut normal = Vector3::new(least[0], least[1], least[2]);
@@ -89,13 +91,20 @@ mod tests {
         let true_normal = cam_t_table.rotation() * Vector3::z();
         assert!(fit.plane.normal().cross(&true_normal).norm() < 1e-12);
         assert!(fit.plane.offset() > 0.0 && fit.rms_mm < 1e-9);
-        assert!(fit.plane.signed_distance(&Point3::from(cam_t_table.translation())).abs() < 1e-12);
+        assert!(
+            fit.plane
+                .signed_distance(&Point3::from(cam_t_table.translation()))
+                .abs()
+                < 1e-12
+        );
     }
 
     #[test]
     fn refuses_too_few_collinear_repeated_and_nan_points() {
         let p = |x: f64, y: f64, z: f64| Point3::new(x, y, z);
-        let too_few = fit_plane(&[p(0.0, 0.0, 1.0), p(0.1, 0.0, 1.0)]).unwrap_err().to_string();
+        let too_few = fit_plane(&[p(0.0, 0.0, 1.0), p(0.1, 0.0, 1.0)])
+            .unwrap_err()
+            .to_string();
         assert!(too_few.contains("2 given, at least 3"), "{too_few}");
         let line = fit_plane(&[p(0.0, 0.0, 1.0), p(0.1, 0.1, 1.0), p(0.2, 0.2, 1.0), p(0.3, 0.3, 1.0)]).unwrap_err();
         assert!(line.to_string().contains("one line"), "{line}");

@@ -106,7 +106,8 @@ pub fn hand_eye_problem(count: usize, noise: &NoiseLevels, seed: u64) -> Synthet
         Rotation3::from_euler_angles(0.02, -0.03, 1.6) * looking_down,
         Vector3::new(0.32, 0.05, 0.93),
     );
-    let tool_t_target = Rigid3::from_rotation_vector(Vector3::new(0.05, -0.04, 0.3), Vector3::new(0.012, -0.021, 0.046));
+    let tool_t_target =
+        Rigid3::from_rotation_vector(Vector3::new(0.05, -0.04, 0.3), Vector3::new(0.012, -0.021, 0.046));
     let outliers = outlier_indices(&mut rng, count, noise.outlier_share);
     let samples = (0..count)
         .map(|i| {
@@ -122,7 +123,8 @@ pub fn hand_eye_problem(count: usize, noise: &NoiseLevels, seed: u64) -> Synthet
             );
             let base_t_tool = Rigid3::from_parts(looking_down * tilt, position);
             let cam_t_target = base_t_cam.inverse().then_after(&base_t_tool).then_after(&tool_t_target);
-            let measured_tool = base_t_tool.then_after(&perturbation(&mut rng, noise.rotation_deg, noise.translation_mm));
+            let measured_tool =
+                base_t_tool.then_after(&perturbation(&mut rng, noise.rotation_deg, noise.translation_mm));
             let mut measured_target =
                 cam_t_target.then_after(&perturbation(&mut rng, noise.rotation_deg, noise.translation_mm));
             if outliers.contains(&i) {
@@ -164,7 +166,10 @@ pub fn homography_problem(grid: (usize, usize), noise: &NoiseLevels, seed: u64) 
     let projector_corners = [(0.0, 0.0), (1919.0, 0.0), (1919.0, 1079.0), (0.0, 1079.0)];
     let camera_quad = [(180.0, 110.0), (1090.0, 95.0), (1160.0, 650.0), (130.0, 610.0)];
     let mut jitter = || rng.gen_range(-40.0..40.0);
-    let camera_corners: Vec<Point2<f64>> = camera_quad.iter().map(|&(x, y)| Point2::new(x + jitter(), y + jitter())).collect();
+    let camera_corners: Vec<Point2<f64>> = camera_quad
+        .iter()
+        .map(|&(x, y)| Point2::new(x + jitter(), y + jitter()))
+        .collect();
     let projector: Vec<Point2<f64>> = projector_corners.iter().map(|&(x, y)| Point2::new(x, y)).collect();
     let projector_h_camera = homography::direct_linear_transform(&camera_corners, &projector)?;
     let camera_h_projector = projector_h_camera
@@ -182,7 +187,10 @@ pub fn homography_problem(grid: (usize, usize), noise: &NoiseLevels, seed: u64) 
             })
         })
         .collect();
-    let src_true: Vec<Point2<f64>> = dst.iter().map(|p| homography::transfer(&camera_h_projector, p)).collect();
+    let src_true: Vec<Point2<f64>> = dst
+        .iter()
+        .map(|p| homography::transfer(&camera_h_projector, p))
+        .collect();
     let outliers = outlier_indices(&mut rng, dst.len(), noise.outlier_share);
     let src = src_true
         .iter()
@@ -191,7 +199,10 @@ pub fn homography_problem(grid: (usize, usize), noise: &NoiseLevels, seed: u64) 
             if outliers.contains(&i) {
                 Point2::new(rng.gen_range(0.0..camera_size.0), rng.gen_range(0.0..camera_size.1))
             } else {
-                Point2::new(p.x + gaussian(&mut rng, noise.corner_px), p.y + gaussian(&mut rng, noise.corner_px))
+                Point2::new(
+                    p.x + gaussian(&mut rng, noise.corner_px),
+                    p.y + gaussian(&mut rng, noise.corner_px),
+                )
             }
         })
         .collect();

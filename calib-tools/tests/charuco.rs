@@ -1,11 +1,14 @@
-//! ChArUco detection, intrinsics calibration, board pose and the projector pattern, on images
+//! ChArUco detection, intrinsics calibration, board pose, the table plane from a board and the
+//! projector pattern through to its homography, on images
 //! synthesised with OpenCV from a known camera: the rendered board warped by `K·[r1 r2 t]`
 //! (supersampled 2×, then area-averaged), a mild radial distortion applied by remapping, and a
 //! little pixel noise.
 
 use folio_calib::board::BoardSpec;
+use folio_calib::homography::{estimate_homography, transfer, HomographyParams};
 use folio_calib::intrinsics::{board_points_in_camera, board_pose, Calibrator};
 use folio_calib::pattern::{detect_pattern_pairs, ProjectorPattern};
+use folio_calib::plane_fit::fit_plane;
 use folio_core::{CameraIntrinsics, Rigid3};
 use nalgebra::{Matrix3, Point2, Point3, Rotation3, Vector3};
 use opencv::core::{self, Mat, Scalar, Size};
@@ -269,6 +272,28 @@ fn board_points_lie_where_the_board_is() {
 }
 
 #[test]
+fn table_plane_from_a_board_lying_on_it() {
+    let spec = BoardSpec::default();
+    let camera = true_camera();
+    let renderer = Renderer::new(camera);
+    let on_table = pose(&spec, 25.0, 20.0, -10.0, [0.0, 0.01, 0.55]);
+    let view = renderer.board_view(&spec, &board_image(&spec), &camera, &on_table, 12);
+    let points = board_points_in_camera(&view, &spec, &camera).unwrap();
+    let fit = fit_plane(&points).unwrap();
+    let true_normal = on_table.rotation() * Vector3::z();
+    let tilt_error_deg = fit.plane.normal().dot(&true_normal).abs().min(1.0).acos().to_degrees();
+    let centre_error = fit.plane.signed_distance(&Point3::from(on_table.translation())).abs();
+    eprintln!(
+        "table plane: normal off by {tilt_error_deg:.3}°, origin {:.3} mm off the plane",
+        centre_error * 1e3
+    );
+    assert!(
+        tilt_error_deg < 0.5 && centre_error < 1e-3 && fit.rms_mm < 0.2,
+        "{fit:?}"
+    );
+}
+
+#[test]
 fn rendered_board_corners_are_where_render_from_board_puts_them() {
     let spec = BoardSpec::default();
     let image = board_image(&spec);
@@ -312,6 +337,25 @@ fn projector_pattern_pairs_follow_the_homography() {
     }
     eprintln!("pattern pairs: worst transfer error {worst:.3} camera px");
     assert!(worst < 0.5, "worst pair error {worst} px");
+
+    // The whole projector chain: detected pairs -> robust homography -> the known mapping.
+    let src: Vec<Point2<f64>> = pairs.src.iter().map(|p| Point2::new(p[0], p[1])).collect();
+    let dst: Vec<Point2<f64>> = pairs.dst.iter().map(|p| Point2::new(p[0], p[1])).collect();
+    let estimate = estimate_homography(&src, &dst, &HomographyParams::default()).unwrap();
+    let projector_from_camera = camera_from_projector.try_inverse().unwrap();
+    let chain_worst = src
+        .iter()
+        .map(|p| (transfer(&estimate.h, p) - transfer(&projector_from_camera, p)).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "pattern homography: worst {chain_worst:.3} projector px, rms {:.3}",
+        estimate.rms_px
+    );
+    assert!(estimate.inliers.iter().all(|&inlier| inlier));
+    assert!(
+        chain_worst < 0.5,
+        "homography from detected pairs off by {chain_worst} projector px"
+    );
     let json = serde_json::to_value(&pairs).unwrap();
     assert!(json["src"][0].is_array() && json["dst"][0][1].is_number());
 

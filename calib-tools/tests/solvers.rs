@@ -10,7 +10,10 @@ use nalgebra::{Point2, Rotation3, Vector3};
 
 fn pose_error(estimate: &Rigid3, truth: &Rigid3) -> (f64, f64) {
     let difference = estimate.inverse().then_after(truth);
-    (difference.angle_rad().to_degrees(), (estimate.translation() - truth.translation()).norm() * 1e3)
+    (
+        difference.angle_rad().to_degrees(),
+        (estimate.translation() - truth.translation()).norm() * 1e3,
+    )
 }
 
 #[test]
@@ -28,20 +31,32 @@ fn hand_eye_drops_the_gross_outliers_and_beats_opencv() {
     let problem = hand_eye_problem(30, &NoiseLevels::realistic(), 21);
     assert_eq!(problem.outliers.len(), 3);
     let solution = solve_hand_eye(&problem.samples, &HandEyeParams::default()).unwrap();
-    assert_eq!(solution.rejected, problem.outliers, "exactly the corrupted samples are rejected");
+    assert_eq!(
+        solution.rejected, problem.outliers,
+        "exactly the corrupted samples are rejected"
+    );
     // 27 clean samples with 0.1° per axis on both poses: about 0.05° expected, 0.2° allowed.
     let (rot, trans) = pose_error(&solution.base_t_cam, &problem.base_t_cam);
     assert!(rot < 0.2 && trans < 1.5, "base_T_cam off by {rot:.3}° {trans:.2} mm");
     let (rot, trans) = pose_error(&solution.tool_t_target, &problem.tool_t_target);
     assert!(rot < 0.2 && trans < 1.5, "tool_T_target off by {rot:.3}° {trans:.2} mm");
     // Kept residuals reflect the noise: 0.1° and 0.5 mm per axis on both poses.
-    assert!(solution.rms_rotation_deg < 0.5 && solution.rms_translation_mm < 2.5, "{solution:?}");
+    assert!(
+        solution.rms_rotation_deg < 0.5 && solution.rms_translation_mm < 2.5,
+        "{solution:?}"
+    );
     assert_eq!(solution.residuals.iter().filter(|r| r.inlier).count(), 27);
 
-    let opencv = OpenCvHandEyeInput::new(&problem.samples).unwrap().solve(OpenCvHandEyeMethod::Shah).unwrap();
+    let opencv = OpenCvHandEyeInput::new(&problem.samples)
+        .unwrap()
+        .solve(OpenCvHandEyeMethod::Shah)
+        .unwrap();
     let (opencv_rot, opencv_trans) = pose_error(&opencv.0, &problem.base_t_cam);
     let (rot, trans) = pose_error(&solution.base_t_cam, &problem.base_t_cam);
-    assert!(rot < opencv_rot && trans < opencv_trans, "Folio {rot}° {trans} mm, OpenCV {opencv_rot}° {opencv_trans} mm");
+    assert!(
+        rot < opencv_rot && trans < opencv_trans,
+        "Folio {rot}° {trans} mm, OpenCV {opencv_rot}° {opencv_trans} mm"
+    );
 }
 
 #[test]
@@ -58,36 +73,68 @@ fn hand_eye_refuses_degenerate_motion_sets() {
                 Vector3::z() * (0.2 * f64::from(i)),
                 Vector3::new(0.01 * f64::from(i), 0.0, 0.0),
             ));
-            let cam_t_target = problem.base_t_cam.inverse().then_after(&base_t_tool).then_after(&problem.tool_t_target);
-            HandEyeSample { base_t_tool, cam_t_target }
+            let cam_t_target = problem
+                .base_t_cam
+                .inverse()
+                .then_after(&base_t_tool)
+                .then_after(&problem.tool_t_target);
+            HandEyeSample {
+                base_t_tool,
+                cam_t_target,
+            }
         })
         .collect();
     let err = check_motion_diversity(&about_one_axis).unwrap_err().to_string();
     assert!(err.contains("one axis"), "{err}");
-    let err = solve_hand_eye(&about_one_axis, &HandEyeParams::default()).unwrap_err().to_string();
+    let err = solve_hand_eye(&about_one_axis, &HandEyeParams::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("one axis"), "{err}");
 
     // Poses that only translate.
     let translating: Vec<HandEyeSample> = (0..5)
         .map(|i| {
-            let base_t_tool = Rigid3::from_parts(start.rotation(), start.translation() + Vector3::x() * (0.02 * f64::from(i)));
-            let cam_t_target = problem.base_t_cam.inverse().then_after(&base_t_tool).then_after(&problem.tool_t_target);
-            HandEyeSample { base_t_tool, cam_t_target }
+            let base_t_tool = Rigid3::from_parts(
+                start.rotation(),
+                start.translation() + Vector3::x() * (0.02 * f64::from(i)),
+            );
+            let cam_t_target = problem
+                .base_t_cam
+                .inverse()
+                .then_after(&base_t_tool)
+                .then_after(&problem.tool_t_target);
+            HandEyeSample {
+                base_t_tool,
+                cam_t_target,
+            }
         })
         .collect();
-    let err = solve_hand_eye(&translating, &HandEyeParams::default()).unwrap_err().to_string();
+    let err = solve_hand_eye(&translating, &HandEyeParams::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("rotate the tool"), "{err}");
 
     let mut with_nan = problem.samples.clone();
     with_nan[4].cam_t_target = Rigid3::from_parts(Rotation3::identity(), Vector3::new(f64::NAN, 0.0, 0.0));
-    let err = solve_hand_eye(&with_nan, &HandEyeParams::default()).unwrap_err().to_string();
+    let err = solve_hand_eye(&with_nan, &HandEyeParams::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("sample 4") && err.contains("not finite"), "{err}");
 }
 
 #[test]
 fn hand_eye_says_so_when_most_samples_disagree() {
-    let problem = hand_eye_problem(12, &NoiseLevels { outlier_share: 0.6, ..NoiseLevels::realistic() }, 8);
-    let err = solve_hand_eye(&problem.samples, &HandEyeParams::default()).unwrap_err().to_string();
+    let problem = hand_eye_problem(
+        12,
+        &NoiseLevels {
+            outlier_share: 0.6,
+            ..NoiseLevels::realistic()
+        },
+        8,
+    );
+    let err = solve_hand_eye(&problem.samples, &HandEyeParams::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("no consistent solution"), "{err}");
 }
 
@@ -117,24 +164,40 @@ fn robust_homography_flags_outliers_and_fits_the_rest() {
         .sum();
     let rms = (squared / problem.src_true.len() as f64).sqrt();
     assert!(rms < 0.4, "RMS transfer error against the truth {rms:.3} px");
-    assert!(estimate.rms_px > 0.1 && estimate.rms_px < 1.0, "rms {}", estimate.rms_px);
+    assert!(
+        estimate.rms_px > 0.1 && estimate.rms_px < 1.0,
+        "rms {}",
+        estimate.rms_px
+    );
 }
 
 #[test]
 fn homography_refuses_degenerate_correspondences() {
     let p = |x: f64, y: f64| Point2::new(x, y);
-    let square = [p(0.0, 0.0), p(100.0, 0.0), p(100.0, 100.0), p(0.0, 100.0), p(50.0, 30.0)];
+    let square = [
+        p(0.0, 0.0),
+        p(100.0, 0.0),
+        p(100.0, 100.0),
+        p(0.0, 100.0),
+        p(50.0, 30.0),
+    ];
     let line = [p(0.0, 0.0), p(10.0, 10.0), p(20.0, 20.0), p(30.0, 30.0), p(45.0, 45.0)];
     let params = HomographyParams::default();
     let err = estimate_homography(&line, &square, &params).unwrap_err().to_string();
     assert!(err.contains("src points all lie on one line"), "{err}");
     let mut repeated = square;
     repeated[4] = repeated[1];
-    let err = estimate_homography(&square, &repeated, &params).unwrap_err().to_string();
+    let err = estimate_homography(&square, &repeated, &params)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("dst points 1 and 4 are the same point"), "{err}");
-    let err = estimate_homography(&square[..3], &square[..3], &params).unwrap_err().to_string();
+    let err = estimate_homography(&square[..3], &square[..3], &params)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("3 given, at least 4"), "{err}");
-    let err = estimate_homography(&square, &square[..4], &params).unwrap_err().to_string();
+    let err = estimate_homography(&square, &square[..4], &params)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("5 src points but 4 dst points"), "{err}");
     let mut nan = square;
     nan[2] = p(f64::NAN, 1.0);

@@ -214,15 +214,24 @@ impl CalibrationFile {
     /// The point on the table, in the camera frame, that a camera pixel sees: undistort with the
     /// intrinsics, intersect the ray with the table plane.
     pub fn table_point_in_camera(&self, pixel: Point2<f64>) -> Result<Point3<f64>, PixelLookupError> {
-        let camera = self.camera.as_ref().ok_or(PixelLookupError::Missing("camera", "intrinsics"))?;
-        let table = self.table.as_ref().ok_or(PixelLookupError::Missing("table", "plane fit"))?;
+        let camera = self
+            .camera
+            .as_ref()
+            .ok_or(PixelLookupError::Missing("camera", "intrinsics"))?;
+        let table = self
+            .table
+            .as_ref()
+            .ok_or(PixelLookupError::Missing("table", "plane fit"))?;
         Ok(table.cam_plane.point_at_pixel(&camera.intrinsics, pixel)?)
     }
 
     /// The robot path's lookup: the point on the table, in the robot base frame, that a camera
     /// pixel sees (ray ∩ table plane, then `base_T_cam`).
     pub fn table_point_in_base(&self, pixel: Point2<f64>) -> Result<Point3<f64>, PixelLookupError> {
-        let robot = self.robot.as_ref().ok_or(PixelLookupError::Missing("robot", "handeye"))?;
+        let robot = self
+            .robot
+            .as_ref()
+            .ok_or(PixelLookupError::Missing("robot", "handeye"))?;
         Ok(robot.base_t_cam.apply(&self.table_point_in_camera(pixel)?))
     }
 
@@ -250,7 +259,9 @@ impl CalibrationFile {
             check_residual("robot.rms_translation_mm", robot.rms_translation_mm)?;
             let distance = robot.base_t_cam.translation().norm();
             if distance > MAX_TABLE_DISTANCE_M {
-                return Err(format!("robot.base_t_cam puts the camera {distance:.1} m from the base: metres expected"));
+                return Err(format!(
+                    "robot.base_t_cam puts the camera {distance:.1} m from the base: metres expected"
+                ));
             }
         }
         if let Some(table) = &self.table {
@@ -392,6 +403,9 @@ mod tests {
         assert!((in_base - expected).norm() < 1e-12);
         file.robot = None;
         let err = file.table_point_in_base(principal).unwrap_err().to_string();
-        assert!(err.contains("no robot part") && err.contains("folio-calib handeye"), "{err}");
+        assert!(
+            err.contains("no robot part") && err.contains("folio-calib handeye"),
+            "{err}"
+        );
     }
 }

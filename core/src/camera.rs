@@ -77,7 +77,10 @@ impl CameraIntrinsics {
             return invalid("a value is not finite".into());
         }
         if self.fx <= 0.0 || self.fy <= 0.0 {
-            return invalid(format!("focal lengths must be positive (fx {}, fy {})", self.fx, self.fy));
+            return invalid(format!(
+                "focal lengths must be positive (fx {}, fy {})",
+                self.fx, self.fy
+            ));
         }
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         if !(0.0..=w).contains(&self.cx) || !(0.0..=h).contains(&self.cy) {
@@ -87,7 +90,10 @@ impl CameraIntrinsics {
             ));
         }
         if self.distortion.iter().any(|k| k.abs() > 100.0) {
-            return invalid(format!("distortion coefficients {:?} are out of any sane range", self.distortion));
+            return invalid(format!(
+                "distortion coefficients {:?} are out of any sane range",
+                self.distortion
+            ));
         }
         Ok(())
     }
@@ -125,7 +131,10 @@ impl CameraIntrinsics {
             return None;
         }
         let distorted = self.distort_normalised(Vector2::new(p.x / p.z, p.y / p.z));
-        Some(Point2::new(self.fx * distorted.x + self.cx, self.fy * distorted.y + self.cy))
+        Some(Point2::new(
+            self.fx * distorted.x + self.cx,
+            self.fy * distorted.y + self.cy,
+        ))
     }
 
     /// The point of the normalised image plane that the pixel sees, with the distortion undone

@@ -48,7 +48,9 @@ impl Plane {
     pub fn new(normal: Vector3<f64>, point: &Point3<f64>) -> Result<Self, PlaneError> {
         let length = normal.norm();
         if !length.is_finite() || length < 1e-12 || point.iter().any(|v| !v.is_finite()) {
-            return Err(PlaneError::Invalid(format!("normal {normal:?} through {point:?} is not a plane")));
+            return Err(PlaneError::Invalid(format!(
+                "normal {normal:?} through {point:?} is not a plane"
+            )));
         }
         let normal = normal / length;
         Ok(Self {
@@ -133,13 +135,19 @@ mod tests {
             ..CameraIntrinsics::pinhole(1920, 1080, 1450.0, 1448.0, 955.0, 545.0)
         };
         let cam_t_table = Rigid3::from_rotation_vector(Vector3::new(0.12, -0.08, 0.4), Vector3::new(0.03, -0.02, 1.0));
-        let plane = Plane::new(cam_t_table.rotation() * Vector3::z(), &Point3::from(cam_t_table.translation())).unwrap();
+        let plane = Plane::new(
+            cam_t_table.rotation() * Vector3::z(),
+            &Point3::from(cam_t_table.translation()),
+        )
+        .unwrap();
         let mut worst: f64 = 0.0;
         for i in 0..15 {
             for j in 0..15 {
                 let on_table = Point3::new(-0.3 + 0.04 * f64::from(i), -0.2 + 0.028 * f64::from(j), 0.0);
                 let in_camera = cam_t_table.apply(&on_table);
-                let Some(pixel) = camera.project(&in_camera.coords) else { continue };
+                let Some(pixel) = camera.project(&in_camera.coords) else {
+                    continue;
+                };
                 if pixel.x < 0.0 || pixel.y < 0.0 || pixel.x > 1919.0 || pixel.y > 1079.0 {
                     continue;
                 }

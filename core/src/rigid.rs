@@ -29,7 +29,9 @@ pub enum RigidError {
     #[error("the last row is not [0, 0, 0, 1]")]
     NotHomogeneous,
     /// The 3×3 part is not orthonormal with determinant +1.
-    #[error("the rotation part is not orthonormal with determinant +1 (largest deviation of RᵀR from I: {deviation:.2e})")]
+    #[error(
+        "the rotation part is not orthonormal with determinant +1 (largest deviation of RᵀR from I: {deviation:.2e})"
+    )]
     NotRotation {
         /// Largest absolute entry of `RᵀR − I`, or the determinant's distance from 1.
         deviation: f64,
@@ -47,7 +49,10 @@ impl Rigid3 {
     /// From a rotation and a translation.
     pub fn from_parts(rotation: Rotation3<f64>, translation: Vector3<f64>) -> Self {
         Self {
-            isometry: Isometry3::from_parts(Translation3::from(translation), UnitQuaternion::from_rotation_matrix(&rotation)),
+            isometry: Isometry3::from_parts(
+                Translation3::from(translation),
+                UnitQuaternion::from_rotation_matrix(&rotation),
+            ),
         }
     }
 
@@ -65,7 +70,10 @@ impl Rigid3 {
         if deviation > ORTHONORMAL_TOLERANCE {
             return Err(RigidError::NotRotation { deviation });
         }
-        Ok(Self::from_parts(Rotation3::from_matrix_unchecked(rotation), translation))
+        Ok(Self::from_parts(
+            Rotation3::from_matrix_unchecked(rotation),
+            translation,
+        ))
     }
 
     /// From a homogeneous 4×4 matrix, checking it.
@@ -184,9 +192,19 @@ mod tests {
         let scaled = "[[1.1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]";
         let err = serde_json::from_str::<Rigid3>(scaled).unwrap_err().to_string();
         assert!(err.contains("orthonormal"), "{err}");
-        let reflection = Rigid3::try_from([[-1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]);
+        let reflection = Rigid3::try_from([
+            [-1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ]);
         assert!(matches!(reflection, Err(RigidError::NotRotation { .. })));
-        let projective = Rigid3::try_from([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.5, 1.0]]);
+        let projective = Rigid3::try_from([
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.5, 1.0],
+        ]);
         assert_eq!(projective, Err(RigidError::NotHomogeneous));
         let nan = Rigid3::try_from_rotation_matrix(Matrix3::identity(), Vector3::new(f64::NAN, 0.0, 0.0));
         assert_eq!(nan, Err(RigidError::NotFinite));

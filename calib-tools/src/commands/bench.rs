@@ -29,7 +29,10 @@ pub struct Args {
 
 /// Runs the benchmark and prints its Markdown tables.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.trials > 0 && args.repeats > 0, "--trials and --repeats must be at least 1");
+    anyhow::ensure!(
+        args.trials > 0 && args.repeats > 0,
+        "--trials and --repeats must be at least 1"
+    );
     anyhow::ensure!((0.0..0.5).contains(&args.outliers), "--outliers must be in [0, 0.5)");
     let settings = BenchSettings {
         trials: args.trials,

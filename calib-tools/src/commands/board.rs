@@ -1,9 +1,7 @@
 //! `folio-calib board`: a printable ChArUco board image, and the config file that matches it.
 
 use anyhow::{bail, Context};
-use folio_calib::board::BoardSpec;
-use opencv::core::Vector;
-use opencv::imgcodecs;
+use folio_calib::board::{save_image, BoardSpec};
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -47,13 +45,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .unwrap_or_else(|| (square_mm / MM_PER_INCH * DEFAULT_DPI).round() as u32);
     let margin_px = args.margin_px.unwrap_or(px_per_square / 2);
     let image = spec.render(px_per_square, margin_px)?;
-    if args.config.is_none() {
-        write_default_config(&spec, &args.out)?;
-    }
-    let written = imgcodecs::imwrite(&path_text(&args.out)?, &image, &Vector::new())
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
-    if !written {
-        bail!("cannot write {}", args.out.display());
+    let config = match args.config {
+        Some(_) => None,
+        None => Some(default_config(&spec, &args.out)?),
+    };
+    save_image(&args.out, &image)?;
+    if let Some((path, text)) = config {
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!(
+            "no --config given: drew the default board and wrote its config to {} (use it with `intrinsics --board`)",
+            path.display()
+        );
     }
     let dpi = f64::from(px_per_square) / square_mm * MM_PER_INCH;
     eprintln!(
@@ -67,8 +69,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes the default board's config next to the image, refusing to replace a different file.
-fn write_default_config(spec: &BoardSpec, image: &Path) -> anyhow::Result<()> {
+/// Where the default board's config goes (next to the image, `.toml`) and its text; refuses
+/// to replace a different file there.
+fn default_config(spec: &BoardSpec, image: &Path) -> anyhow::Result<(PathBuf, String)> {
     let path = image.with_extension("toml");
     let text = spec.to_toml()?;
     if let Ok(existing) = std::fs::read_to_string(&path) {
@@ -79,17 +82,5 @@ fn write_default_config(spec: &BoardSpec, image: &Path) -> anyhow::Result<()> {
             );
         }
     }
-    std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-    eprintln!(
-        "no --config given: drew the default board and wrote its config to {} (use it with `intrinsics --board`)",
-        path.display()
-    );
-    Ok(())
-}
-
-/// A path as the UTF-8 string OpenCV takes.
-fn path_text(path: &Path) -> anyhow::Result<String> {
-    path.to_str()
-        .map(str::to_owned)
-        .with_context(|| format!("{} is not a UTF-8 path", path.display()))
+    Ok((path, text))
 }

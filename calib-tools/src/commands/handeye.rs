@@ -87,10 +87,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         outlier_sigmas: args.outlier_sigmas,
         ..HandEyeParams::default()
     };
-    let solution = solve_hand_eye(&samples, &params).with_context(|| format!("hand-eye from {}", args.input.display()))?;
+    let solution =
+        solve_hand_eye(&samples, &params).with_context(|| format!("hand-eye from {}", args.input.display()))?;
     for (i, r) in solution.residuals.iter().enumerate() {
         let verdict = if r.inlier { "" } else { "  rejected (outlier)" };
-        tracing::info!("sample {i:>3}: {:.3}°  {:.2} mm{verdict}", r.rotation_deg, r.translation_mm);
+        tracing::info!(
+            "sample {i:>3}: {:.3}°  {:.2} mm{verdict}",
+            r.rotation_deg,
+            r.translation_mm
+        );
     }
     tracing::info!(
         "{} of {} samples kept: RMS {:.3}° and {:.2} mm",

@@ -32,7 +32,9 @@ pub struct Args {
 
 /// Parses `1920x1080`.
 fn parse_size(text: &str) -> Result<[u32; 2], String> {
-    let (w, h) = text.split_once('x').ok_or_else(|| format!("'{text}' is not WIDTHxHEIGHT"))?;
+    let (w, h) = text
+        .split_once('x')
+        .ok_or_else(|| format!("'{text}' is not WIDTHxHEIGHT"))?;
     let parse = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("'{text}': {e}"));
     Ok([parse(w)?, parse(h)?])
 }
@@ -60,10 +62,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         threshold_px: args.threshold_px,
         ..HomographyParams::default()
     };
-    let estimate =
-        estimate_homography(&src, &dst, &params).with_context(|| format!("homography from {}", args.input.display()))?;
+    let estimate = estimate_homography(&src, &dst, &params)
+        .with_context(|| format!("homography from {}", args.input.display()))?;
     let inliers = estimate.inliers.iter().filter(|&&keep| keep).count();
-    tracing::info!("{inliers} of {} correspondences are inliers; RMS {:.3} px", src.len(), estimate.rms_px);
+    tracing::info!(
+        "{inliers} of {} correspondences are inliers; RMS {:.3} px",
+        src.len(),
+        estimate.rms_px
+    );
     let rows: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| estimate.h[(r, c)]));
     super::write_json(
         &args.output,

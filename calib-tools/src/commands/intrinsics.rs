@@ -1,11 +1,9 @@
 //! `folio-calib intrinsics`: camera intrinsics from images of the ChArUco board.
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use folio_calib::board::BoardSpec;
-use folio_calib::intrinsics::{Calibrator, IntrinsicsCalibration, OUTLIER_MARGIN_PX, OUTLIER_MEDIAN_FACTOR};
+use folio_calib::intrinsics::{load_gray, Calibrator, IntrinsicsCalibration, OUTLIER_MARGIN_PX, OUTLIER_MEDIAN_FACTOR};
 use folio_calib::provenance::provenance_now;
-use opencv::imgcodecs;
-use opencv::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -37,7 +35,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut corners = HashMap::new();
     for path in &args.images {
         let name = path.display().to_string();
-        let image = read_gray(path)?;
+        let image = load_gray(path)?;
         if let Ok(count) = calibrator.add_image(&name, &image)? {
             corners.insert(name, count);
         }
@@ -59,22 +57,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     super::update_calibration_file(&args.calibration, |file| file.camera = Some(camera))?;
     println!("{summary}");
     Ok(())
-}
-
-/// Reads an image as 8-bit gray, naming the file when it cannot.
-fn read_gray(path: &Path) -> anyhow::Result<Mat> {
-    let text = path
-        .to_str()
-        .with_context(|| format!("{} is not a UTF-8 path", path.display()))?;
-    let image = imgcodecs::imread(text, imgcodecs::IMREAD_GRAYSCALE)
-        .with_context(|| format!("cannot read image {}", path.display()))?;
-    if image.empty() {
-        bail!(
-            "cannot read image {} (missing, or not an image format OpenCV knows)",
-            path.display()
-        );
-    }
-    Ok(image)
 }
 
 /// The per-image table, on stderr: kept images with corners and RMS, then the rejected ones.

@@ -1,11 +1,10 @@
 //! `folio-calib pattern`: the pattern the projector shows, and its detection in a camera image.
 
-use anyhow::{bail, Context};
+use anyhow::Context;
+use folio_calib::board::save_image;
+use folio_calib::intrinsics::load_gray;
 use folio_calib::pattern::{detect_pattern_pairs, ProjectorPattern};
-use opencv::core::Vector;
-use opencv::imgcodecs;
-use opencv::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The projector pattern for the camera -> projector homography.
 ///
@@ -72,11 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn run_render(args: RenderArgs) -> anyhow::Result<()> {
     let pattern = ProjectorPattern::new(args.projector.width, args.projector.height)?;
     let image = pattern.render()?;
-    let written = imgcodecs::imwrite(&path_text(&args.out)?, &image, &Vector::new())
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
-    if !written {
-        bail!("cannot write {}", args.out.display());
-    }
+    save_image(&args.out, &image)?;
     eprintln!(
         "wrote {}: {}x{} squares of {} px at {}x{}; show it fullscreen without scaling",
         args.out.display(),
@@ -92,15 +87,7 @@ fn run_render(args: RenderArgs) -> anyhow::Result<()> {
 /// Detects the pattern and writes the pairs; prints `{"pairs": n}` on stdout.
 fn run_detect(args: DetectArgs) -> anyhow::Result<()> {
     let pattern = ProjectorPattern::new(args.projector.width, args.projector.height)?;
-    let text = path_text(&args.camera)?;
-    let image = imgcodecs::imread(&text, imgcodecs::IMREAD_GRAYSCALE)
-        .with_context(|| format!("cannot read image {}", args.camera.display()))?;
-    if image.empty() {
-        bail!(
-            "cannot read image {} (missing, or not an image format OpenCV knows)",
-            args.camera.display()
-        );
-    }
+    let image = load_gray(&args.camera)?;
     let pairs = detect_pattern_pairs(&image, &pattern).with_context(|| format!("in {}", args.camera.display()))?;
     super::write_json(&args.out, &pairs)?;
     eprintln!(
@@ -111,11 +98,4 @@ fn run_detect(args: DetectArgs) -> anyhow::Result<()> {
     );
     println!("{}", serde_json::json!({ "pairs": pairs.src.len() }));
     Ok(())
-}
-
-/// A path as the UTF-8 string OpenCV takes.
-fn path_text(path: &Path) -> anyhow::Result<String> {
-    path.to_str()
-        .map(str::to_owned)
-        .with_context(|| format!("{} is not a UTF-8 path", path.display()))
 }

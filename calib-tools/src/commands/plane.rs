@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use folio_calib::board::BoardSpec;
-use folio_calib::intrinsics::board_points_in_camera;
+use folio_calib::intrinsics::{board_points_in_camera, load_gray};
 use folio_calib::plane_fit::fit_plane;
 use folio_calib::provenance::provenance_now;
 use folio_core::calibration::TableCalibration;
@@ -83,12 +83,19 @@ fn table_points(
         anyhow::bail!("give --points, or --image with --board");
     };
     let cell = CalibrationFile::load(calibration)?;
-    let camera = cell
-        .camera
-        .with_context(|| format!("{} has no camera part: run `folio-calib intrinsics` first", calibration.display()))?;
+    let camera = cell.camera.with_context(|| {
+        format!(
+            "{} has no camera part: run `folio-calib intrinsics` first",
+            calibration.display()
+        )
+    })?;
     let spec = BoardSpec::load(board)?;
     let picture = opencv::imgcodecs::imread(image, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-    anyhow::ensure!(!opencv::prelude::MatTraitConst::empty(&picture), "cannot read image {}", image.display());
+    anyhow::ensure!(
+        !opencv::prelude::MatTraitConst::empty(&picture),
+        "cannot read image {}",
+        image.display()
+    );
     let found = board_points_in_camera(&picture, &spec, &camera.intrinsics)
         .with_context(|| format!("board in {}", image.display()))?;
     Ok((found, image.to_owned()))

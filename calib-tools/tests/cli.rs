@@ -1,0 +1,213 @@
+//! `folio-calib` end to end: the command contracts of DESIGN.md on files, and clear errors on
+//! bad input.
+
+use folio_calib::synthetic::{hand_eye_problem, homography_problem, NoiseLevels};
+use folio_core::calibration::{CameraCalibration, Provenance};
+use folio_core::{CalibrationFile, CameraIntrinsics, Rigid3};
+use nalgebra::Point3;
+use serde_json::{json, Value};
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn folio_calib(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_folio-calib"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn read_json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn samples_json(samples: &[folio_calib::handeye::HandEyeSample]) -> Value {
+    let samples: Vec<Value> = samples
+        .iter()
+        .map(|s| json!({"base_T_tool": s.base_t_tool.to_rows(), "cam_T_target": s.cam_t_target.to_rows()}))
+        .collect();
+    json!({ "samples": samples })
+}
+
+#[test]
+fn handeye_follows_the_contract_and_updates_the_calibration_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = hand_eye_problem(30, &NoiseLevels::realistic(), 4);
+    let input = dir.path().join("samples.json");
+    std::fs::write(&input, samples_json(&problem.samples).to_string()).unwrap();
+    let output = dir.path().join("result.json");
+    let calibration = dir.path().join("cell.json");
+    let run = folio_calib(&[
+        "handeye",
+        "--input",
+        path(&input),
+        "--output",
+        path(&output),
+        "--calibration",
+        path(&calibration),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+
+    let result = read_json(&output);
+    let base_t_cam: Rigid3 = serde_json::from_value(result["base_T_cam"].clone()).unwrap();
+    let _: Rigid3 = serde_json::from_value(result["tool_T_target"].clone()).unwrap();
+    let error = base_t_cam.inverse().then_after(&problem.base_t_cam);
+    assert!(error.angle_rad().to_degrees() < 0.2 && error.translation().norm() < 2e-3);
+    assert!(result["rms_rotation_deg"].as_f64().unwrap() < 0.5);
+    assert!(result["rms_translation_mm"].as_f64().unwrap() < 2.5);
+    let rejected: Vec<usize> = serde_json::from_value(result["rejected_samples"].clone()).unwrap();
+    assert_eq!(rejected, problem.outliers);
+
+    let cell = CalibrationFile::load(&calibration).unwrap();
+    let robot = cell.robot.unwrap();
+    assert_eq!(robot.base_t_cam, base_t_cam);
+    assert_eq!(robot.samples, 30);
+    assert!(robot.provenance.inputs[0].ends_with("samples.json"));
+}
+
+#[test]
+fn handeye_names_the_bad_sample_and_refuses_too_few() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = hand_eye_problem(5, &NoiseLevels::exact(), 4);
+    let mut input = samples_json(&problem.samples);
+    input["samples"][1]["cam_T_target"][0][0] = json!(1.5);
+    let file = dir.path().join("samples.json");
+    std::fs::write(&file, input.to_string()).unwrap();
+    let out = dir.path().join("result.json");
+    let run = folio_calib(&["handeye", "--input", path(&file), "--output", path(&out)]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(
+        stderr.contains("sample 1: cam_T_target") && stderr.contains("orthonormal"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("samples.json"), "{stderr}");
+
+    std::fs::write(&file, samples_json(&problem.samples[..2]).to_string()).unwrap();
+    let run = folio_calib(&["handeye", "--input", path(&file), "--output", path(&out)]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && stderr.contains("2 given, at least 3"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "no result is written for refused input");
+}
+
+#[test]
+fn homography_follows_the_contract_and_stores_the_projector_part() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = homography_problem((10, 6), &NoiseLevels::realistic(), 6).unwrap();
+    let pairs = json!({
+        "src": problem.src.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+        "dst": problem.dst.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+    });
+    let input = dir.path().join("pairs.json");
+    std::fs::write(&input, pairs.to_string()).unwrap();
+    let output = dir.path().join("result.json");
+    let calibration = dir.path().join("cell.json");
+    let run = folio_calib(&[
+        "homography",
+        "--input",
+        path(&input),
+        "--output",
+        path(&output),
+        "--calibration",
+        path(&calibration),
+        "--projector-size",
+        "1920x1080",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let result = read_json(&output);
+    let h: [[f64; 3]; 3] = serde_json::from_value(result["H"].clone()).unwrap();
+    let truth = problem.projector_h_camera;
+    let centre = nalgebra::Vector3::new(640.0, 360.0, 1.0);
+    let mapped = nalgebra::Matrix3::from_fn(|r, c| h[r][c]) * centre;
+    let expected = truth * centre;
+    assert!((mapped.xy() / mapped.z - expected.xy() / expected.z).norm() < 0.5);
+    let inliers: Vec<bool> = serde_json::from_value(result["inliers"].clone()).unwrap();
+    assert_eq!(inliers.len(), 60);
+    assert!(problem.outliers.iter().all(|&i| !inliers[i]));
+    assert!(result["rms_px"].as_f64().unwrap() < 1.0);
+    let cell = CalibrationFile::load(&calibration).unwrap();
+    assert_eq!(cell.projector.unwrap().projector_h_camera, h);
+}
+
+#[test]
+fn plane_fit_then_pixel_lookup_through_the_calibration_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let calibration = dir.path().join("cell.json");
+    let camera = CameraCalibration {
+        intrinsics: CameraIntrinsics::pinhole(1280, 720, 1000.0, 1000.0, 640.0, 360.0),
+        rms_px: 0.2,
+        per_image_rms_px: vec![],
+        rejected: vec![],
+        provenance: Provenance {
+            created: "2026-12-14T00:00:00Z".into(),
+            tool: "test".into(),
+            inputs: vec![],
+        },
+    };
+    CalibrationFile {
+        camera: Some(camera),
+        ..CalibrationFile::default()
+    }
+    .save(&calibration)
+    .unwrap();
+    // A table 0.9 m in front of the camera, tilted 10° about x.
+    let cam_t_table = Rigid3::from_rotation_vector(
+        nalgebra::Vector3::x() * 10f64.to_radians(),
+        nalgebra::Vector3::new(0.0, 0.0, 0.9),
+    );
+    let points: Vec<[f64; 3]> = (0..5)
+        .flat_map(|i| (0..3).map(move |j| Point3::new(0.05 * f64::from(i), 0.05 * f64::from(j), 0.0)))
+        .map(|p| cam_t_table.apply(&p).into())
+        .collect();
+    let points_file = dir.path().join("points.json");
+    std::fs::write(&points_file, json!({ "points": points }).to_string()).unwrap();
+    let run = folio_calib(&[
+        "plane",
+        "fit",
+        "--points",
+        path(&points_file),
+        "--calibration",
+        path(&calibration),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+
+    let run = folio_calib(&["plane", "point", "--calibration", path(&calibration), "640", "360"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let line: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let cam: [f64; 3] = serde_json::from_value(line["cam"].clone()).unwrap();
+    assert!(
+        cam[0].abs() < 1e-9 && cam[1].abs() < 1e-9 && (cam[2] - 0.9).abs() < 1e-9,
+        "{cam:?}"
+    );
+    assert!(line["base"].is_null(), "no hand-eye part yet, so no base point");
+
+    let collinear = dir.path().join("line.json");
+    std::fs::write(
+        &collinear,
+        json!({"points": [[0, 0, 1], [0.1, 0, 1], [0.2, 0, 1]]}).to_string(),
+    )
+    .unwrap();
+    let run = folio_calib(&[
+        "plane",
+        "fit",
+        "--points",
+        path(&collinear),
+        "--calibration",
+        path(&calibration),
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        !run.status.success() && stderr.contains("one line") && stderr.contains("line.json"),
+        "{stderr}"
+    );
+    assert!(
+        CalibrationFile::load(&calibration).unwrap().table.is_some(),
+        "the earlier table part is kept"
+    );
+}
