@@ -90,12 +90,7 @@ fn table_points(
         )
     })?;
     let spec = BoardSpec::load(board)?;
-    let picture = opencv::imgcodecs::imread(image, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
-    anyhow::ensure!(
-        !opencv::prelude::MatTraitConst::empty(&picture),
-        "cannot read image {}",
-        image.display()
-    );
+    let picture = load_gray(image)?;
     let found = board_points_in_camera(&picture, &spec, &camera.intrinsics)
         .with_context(|| format!("board in {}", image.display()))?;
     Ok((found, image.to_owned()))
