@@ -4,6 +4,7 @@
 //! | module | job |
 //! |---|---|
 //! | `board` | the ChArUco board: its config file, the OpenCV board, a printable image |
+//! | `camera_view` | synthetic camera images of the board or the pattern, seen by a known camera |
 //! | `intrinsics` | camera intrinsics from ChArUco images, with outlier images rejected |
 //! | `pattern` | the pattern the projector shows, and its detection in a camera image |
 //! | `homography` | normalised DLT, LO-RANSAC and reprojection-error refinement |
@@ -16,6 +17,7 @@
 
 pub mod bench;
 pub mod board;
+pub mod camera_view;
 pub mod error;
 pub mod handeye;
 pub mod homography;

@@ -25,6 +25,8 @@ enum Command {
     Pattern(commands::pattern::Args),
     /// Robust homography between point sets (camera → projector).
     Homography(commands::homography::Args),
+    /// Hand-eye input: robot poses paired with the board pose in each image.
+    Samples(commands::samples::Args),
     /// Hand-eye AX = YB: the camera in the robot base frame.
     Handeye(commands::handeye::Args),
     /// The table plane from points or a board image, and pixel → 3D lookups.
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
         Command::Intrinsics(args) => commands::intrinsics::run(args),
         Command::Pattern(args) => commands::pattern::run(args),
         Command::Homography(args) => commands::homography::run(args),
+        Command::Samples(args) => commands::samples::run(args),
         Command::Handeye(args) => commands::handeye::run(args),
         Command::Plane(args) => commands::plane::run(args),
         Command::Bench(args) => commands::bench::run(args),

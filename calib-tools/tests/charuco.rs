@@ -5,6 +5,7 @@
 //! little pixel noise.
 
 use folio_calib::board::BoardSpec;
+use folio_calib::camera_view::{CameraView, TABLE_GRAY};
 use folio_calib::homography::{estimate_homography, transfer, HomographyParams};
 use folio_calib::intrinsics::{board_points_in_camera, board_pose, Calibrator};
 use folio_calib::pattern::{detect_pattern_pairs, ProjectorPattern};
@@ -14,10 +15,6 @@ use nalgebra::{Matrix3, Point2, Point3, Rotation3, Vector3};
 use opencv::core::{self, Mat, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use rand::{Rng, SeedableRng};
-
-/// Gray level of the table around the board.
-const TABLE_GRAY: f64 = 150.0;
 
 /// Pixels per square of the board image the views are warped from.
 const BOARD_PX_PER_SQUARE: u32 = 120;
@@ -66,95 +63,17 @@ fn calibration_poses(spec: &BoardSpec) -> Vec<Rigid3> {
     .collect()
 }
 
-/// Makes camera images of one flat image by known homographies, like a real camera would see
-/// it: anti-aliased, distorted, noisy.
-struct Renderer {
-    camera: CameraIntrinsics,
-    /// For each camera pixel, the undistorted pixel it sees (x and y maps for `remap`).
-    map: (Mat, Mat),
-}
-
-impl Renderer {
-    fn new(camera: CameraIntrinsics) -> Self {
-        let (w, h) = (camera.width as i32, camera.height as i32);
-        let mut map_x = Mat::new_rows_cols_with_default(h, w, core::CV_32FC1, Scalar::all(0.0)).unwrap();
-        let mut map_y = map_x.clone();
-        for y in 0..h {
-            for x in 0..w {
-                let ideal = camera.undistort_pixel(Point2::new(f64::from(x), f64::from(y))).unwrap();
-                *map_x.at_2d_mut::<f32>(y, x).unwrap() = (camera.fx * ideal.x + camera.cx) as f32;
-                *map_y.at_2d_mut::<f32>(y, x).unwrap() = (camera.fy * ideal.y + camera.cy) as f32;
-            }
-        }
-        Self {
-            camera,
-            map: (map_x, map_y),
-        }
-    }
-
-    /// The camera image of `source` when `camera_from_source` maps its pixels to undistorted
-    /// camera pixels.
-    fn view(&self, source: &Mat, camera_from_source: &Matrix3<f64>, seed: u64) -> Mat {
-        let size = Size::new(self.camera.width as i32, self.camera.height as i32);
-        // Supersample 2×: pixel x of the fine image has its centre at x/2 - 0.25 of the coarse one.
-        let fine_from_coarse = Matrix3::new(2.0, 0.0, 0.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0);
-        let h = fine_from_coarse * camera_from_source;
-        let h = Mat::from_slice_2d(&[h.row(0), h.row(1), h.row(2)].map(|r| [r[0], r[1], r[2]])).unwrap();
-        let mut fine = Mat::default();
-        imgproc::warp_perspective(
-            source,
-            &mut fine,
-            &h,
-            Size::new(size.width * 2, size.height * 2),
-            imgproc::INTER_LINEAR,
-            core::BORDER_CONSTANT,
-            Scalar::all(TABLE_GRAY),
-        )
-        .unwrap();
-        let mut ideal = Mat::default();
-        imgproc::resize(&fine, &mut ideal, size, 0.0, 0.0, imgproc::INTER_AREA).unwrap();
-        let mut distorted = Mat::default();
-        imgproc::remap(
-            &ideal,
-            &mut distorted,
-            &self.map.0,
-            &self.map.1,
-            imgproc::INTER_LINEAR,
-            core::BORDER_CONSTANT,
-            Scalar::all(TABLE_GRAY),
-        )
-        .unwrap();
-        add_noise(&mut distorted, seed);
-        distorted
-    }
-
-    /// The camera image of the board at `cam_t_target`, seen by a camera with `camera`'s
-    /// focal lengths and principal point (and this renderer's distortion).
-    fn board_view(
-        &self,
-        spec: &BoardSpec,
-        board_image: &Mat,
-        camera: &CameraIntrinsics,
-        pose: &Rigid3,
-        seed: u64,
-    ) -> Mat {
-        let k = Matrix3::new(camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0);
-        let r = pose.rotation();
-        let t = pose.translation();
-        let camera_from_board =
-            k * Matrix3::from_columns(&[r.matrix().column(0).into(), r.matrix().column(1).into(), t]);
-        let render_from_board = spec.render_from_board(BOARD_PX_PER_SQUARE, BOARD_MARGIN_PX);
-        let board_from_render = render_from_board.try_inverse().unwrap();
-        self.view(board_image, &(camera_from_board * board_from_render), seed)
-    }
-}
-
-/// Uniform noise of ±3 gray levels.
-fn add_noise(image: &mut Mat, seed: u64) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    for value in image.data_bytes_mut().unwrap() {
-        *value = (i16::from(*value) + rng.gen_range(-3i16..=3)).clamp(0, 255) as u8;
-    }
+/// A camera view of the board at `pose` through `lens` (see `CameraView::board_view`).
+fn board_view(
+    view: &CameraView,
+    spec: &BoardSpec,
+    image: &Mat,
+    lens: &CameraIntrinsics,
+    pose: &Rigid3,
+    seed: u64,
+) -> Mat {
+    view.board_view(spec, image, (BOARD_PX_PER_SQUARE, BOARD_MARGIN_PX), lens, pose, seed)
+        .unwrap()
 }
 
 fn board_image(spec: &BoardSpec) -> Mat {
@@ -166,10 +85,10 @@ fn calibration_recovers_the_camera_and_rejects_bad_images() {
     let spec = BoardSpec::default();
     let image = board_image(&spec);
     let camera = true_camera();
-    let renderer = Renderer::new(camera);
+    let renderer = CameraView::new(camera).unwrap();
     let mut calibrator = Calibrator::new(&spec).unwrap();
     for (i, pose) in calibration_poses(&spec).iter().enumerate() {
-        let view = renderer.board_view(&spec, &image, &camera, pose, i as u64);
+        let view = board_view(&renderer, &spec, &image, &camera, pose, i as u64);
         let used = calibrator.add_image(&format!("view-{i}"), &view).unwrap();
         assert_eq!(used, Ok(24), "view-{i}");
     }
@@ -178,7 +97,8 @@ fn calibration_recovers_the_camera_and_rejects_bad_images() {
         fy: 1300.0,
         ..camera
     };
-    let zoomed_view = renderer.board_view(
+    let zoomed_view = board_view(
+        &renderer,
         &spec,
         &image,
         &zoomed,
@@ -217,10 +137,10 @@ fn too_few_usable_images_is_an_error() {
     let spec = BoardSpec::default();
     let image = board_image(&spec);
     let camera = true_camera();
-    let renderer = Renderer::new(camera);
+    let renderer = CameraView::new(camera).unwrap();
     let mut calibrator = Calibrator::new(&spec).unwrap();
     for (i, pose) in calibration_poses(&spec).iter().take(2).enumerate() {
-        let view = renderer.board_view(&spec, &image, &camera, pose, i as u64);
+        let view = board_view(&renderer, &spec, &image, &camera, pose, i as u64);
         calibrator.add_image(&format!("view-{i}"), &view).unwrap().unwrap();
     }
     let error = calibrator.finish().unwrap_err().to_string();
@@ -234,9 +154,9 @@ fn too_few_usable_images_is_an_error() {
 fn board_points_lie_where_the_board_is() {
     let spec = BoardSpec::default();
     let camera = true_camera();
-    let renderer = Renderer::new(camera);
+    let renderer = CameraView::new(camera).unwrap();
     let truth = pose(&spec, 30.0, 70.0, 15.0, [0.03, -0.02, 0.5]);
-    let view = renderer.board_view(&spec, &board_image(&spec), &camera, &truth, 7);
+    let view = board_view(&renderer, &spec, &board_image(&spec), &camera, &truth, 7);
     let found = board_pose(&view, &spec, &camera).unwrap();
     let corners = spec.corner_points();
     let worst = found
@@ -275,9 +195,9 @@ fn board_points_lie_where_the_board_is() {
 fn table_plane_from_a_board_lying_on_it() {
     let spec = BoardSpec::default();
     let camera = true_camera();
-    let renderer = Renderer::new(camera);
+    let renderer = CameraView::new(camera).unwrap();
     let on_table = pose(&spec, 25.0, 20.0, -10.0, [0.0, 0.01, 0.55]);
-    let view = renderer.board_view(&spec, &board_image(&spec), &camera, &on_table, 12);
+    let view = board_view(&renderer, &spec, &board_image(&spec), &camera, &on_table, 12);
     let points = board_points_in_camera(&view, &spec, &camera).unwrap();
     let fit = fit_plane(&points).unwrap();
     let true_normal = on_table.rotation() * Vector3::z();
@@ -326,8 +246,8 @@ fn projector_pattern_pairs_follow_the_homography() {
 
     // Seen by an undistorted camera through a known homography.
     let camera_from_projector = Matrix3::new(0.52, 0.03, 140.0, -0.02, 0.5, 90.0, 2e-5, 1e-5, 1.0);
-    let renderer = Renderer::new(CameraIntrinsics::pinhole(1280, 720, 1000.0, 1000.0, 640.0, 360.0));
-    let view = renderer.view(&image, &camera_from_projector, 3);
+    let renderer = CameraView::new(CameraIntrinsics::pinhole(1280, 720, 1000.0, 1000.0, 640.0, 360.0)).unwrap();
+    let view = renderer.view(&image, &camera_from_projector, 3).unwrap();
     let pairs = detect_pattern_pairs(&view, &pattern).unwrap();
     assert_eq!(pairs.src.len(), pattern.spec().corner_count());
     let mut worst: f64 = 0.0;

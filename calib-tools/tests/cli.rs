@@ -211,3 +211,95 @@ fn plane_fit_then_pixel_lookup_through_the_calibration_file() {
         "the earlier table part is kept"
     );
 }
+
+/// The whole robot-camera chain on rendered images: robot poses and camera images of the board
+/// on the tool -> `samples` (board pose per image) -> `handeye` -> the true camera pose.
+#[test]
+fn hand_eye_from_board_images_recovers_the_camera_pose() {
+    use folio_calib::board::{save_image, BoardSpec};
+    use folio_calib::camera_view::CameraView;
+    let dir = tempfile::tempdir().unwrap();
+    let camera = CameraIntrinsics {
+        distortion: [-0.05, 0.01, 0.0, 0.0, 0.0],
+        ..CameraIntrinsics::pinhole(1280, 720, 1000.0, 1000.0, 640.0, 360.0)
+    };
+    let calibration = dir.path().join("cell.json");
+    CalibrationFile {
+        camera: Some(CameraCalibration {
+            intrinsics: camera,
+            rms_px: 0.1,
+            per_image_rms_px: vec![],
+            rejected: vec![],
+            provenance: Provenance {
+                created: "2026-12-14T00:00:00Z".into(),
+                tool: "test".into(),
+                inputs: vec![],
+            },
+        }),
+        ..CalibrationFile::default()
+    }
+    .save(&calibration)
+    .unwrap();
+    let spec = BoardSpec::default();
+    let board_path = dir.path().join("board.toml");
+    std::fs::write(&board_path, spec.to_toml().unwrap()).unwrap();
+    let board_image = spec.render(120, 60).unwrap();
+    let view = CameraView::new(camera).unwrap();
+    let problem = hand_eye_problem(12, &NoiseLevels::exact(), 17);
+    let mut images = Vec::new();
+    let mut robot_poses = Vec::new();
+    for (i, sample) in problem.samples.iter().enumerate() {
+        let image = view
+            .board_view(&spec, &board_image, (120, 60), &camera, &sample.cam_t_target, i as u64)
+            .unwrap();
+        let image_path = dir.path().join(format!("pose-{i:02}.png"));
+        save_image(&image_path, &image).unwrap();
+        images.push(image_path.to_str().unwrap().to_owned());
+        let (r, t) = (
+            sample.base_t_tool.rotation().scaled_axis(),
+            sample.base_t_tool.translation(),
+        );
+        robot_poses.push([t.x, t.y, t.z, r.x, r.y, r.z]);
+    }
+    let poses_path = dir.path().join("robot-poses.json");
+    std::fs::write(&poses_path, json!(robot_poses).to_string()).unwrap();
+    let samples_path = dir.path().join("samples.json");
+    let mut args = vec![
+        "samples",
+        "--board",
+        path(&board_path),
+        "--calibration",
+        path(&calibration),
+        "--robot-poses",
+        path(&poses_path),
+        "--out",
+        path(&samples_path),
+    ];
+    args.extend(images.iter().map(String::as_str));
+    let run = folio_calib(&args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let found = read_json(&samples_path)["samples"].as_array().unwrap().len();
+    assert!(found >= 10, "only {found} of 12 images gave a board pose");
+
+    let result_path = dir.path().join("result.json");
+    let run = folio_calib(&[
+        "handeye",
+        "--input",
+        path(&samples_path),
+        "--output",
+        path(&result_path),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let result = read_json(&result_path);
+    let base_t_cam: Rigid3 = serde_json::from_value(result["base_T_cam"].clone()).unwrap();
+    let error = base_t_cam.inverse().then_after(&problem.base_t_cam);
+    let (rot_deg, trans_mm) = (
+        error.angle_rad().to_degrees(),
+        (base_t_cam.translation() - problem.base_t_cam.translation()).norm() * 1e3,
+    );
+    eprintln!("hand-eye from images: camera pose off by {rot_deg:.3}° and {trans_mm:.2} mm; {result}");
+    assert!(
+        rot_deg < 0.2 && trans_mm < 2.0,
+        "camera pose off by {rot_deg:.3}° and {trans_mm:.2} mm"
+    );
+}

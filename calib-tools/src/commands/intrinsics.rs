@@ -12,8 +12,9 @@ use std::path::{Path, PathBuf};
 ///
 /// Take 10-30 images with the board filling a good part of the view, tilted 20-45 degrees in
 /// varied directions, reaching into the image corners. Images where the board is not found,
-/// with fewer than 6 corners, or whose reprojection error is an outlier (above
-/// max(3 x median, median + 1 px)) are rejected and listed. Prints a per-image table on stderr
+/// with fewer than 6 corners, or whose reprojection error is an outlier are rejected and
+/// listed. An image is judged against the calibration from all the others (leave one out): it
+/// is an outlier above max(3 x median, median + 0.5 px). Prints a per-image table on stderr
 /// and a one-line JSON summary on stdout.
 #[derive(clap::Args)]
 pub struct Args {

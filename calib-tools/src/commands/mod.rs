@@ -7,6 +7,7 @@ pub mod homography;
 pub mod intrinsics;
 pub mod pattern;
 pub mod plane;
+pub mod samples;
 
 use anyhow::Context;
 use folio_core::CalibrationFile;
