@@ -292,24 +292,24 @@ impl BenchReport {
             );
         }
         if let Some((folio, others)) = self.hand_eye.split_first() {
-            let _ = writeln!(out, "\nRatios Folio / OpenCV (below 1: Folio better):\n");
-            let _ = writeln!(
-                out,
-                "| against | base_T_cam rot | base_T_cam trans | tool_T_target rot | tool_T_target trans | time |"
-            );
-            let _ = writeln!(out, "|---|---:|---:|---:|---:|---:|");
-            for o in others {
-                let _ = writeln!(
-                    out,
-                    "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
-                    o.method,
-                    folio.cam_rotation_deg / o.cam_rotation_deg,
-                    folio.cam_translation_mm / o.cam_translation_mm,
-                    folio.target_rotation_deg / o.target_rotation_deg,
-                    folio.target_translation_mm / o.target_translation_mm,
-                    folio.median_us / o.median_us
-                );
-            }
+            let values = |r: &HandEyeRow| {
+                vec![
+                    r.cam_rotation_deg,
+                    r.cam_translation_mm,
+                    r.target_rotation_deg,
+                    r.target_translation_mm,
+                    r.median_us,
+                ]
+            };
+            let columns = [
+                "base_T_cam rot",
+                "base_T_cam trans",
+                "tool_T_target rot",
+                "tool_T_target trans",
+                "time",
+            ];
+            let others: Vec<(&str, Vec<f64>)> = others.iter().map(|o| (o.method.as_str(), values(o))).collect();
+            write_ratio_table(&mut out, &columns, &values(folio), &others);
         }
         let (cols, rows) = settings.pattern_grid;
         let _ = writeln!(
@@ -330,20 +330,26 @@ impl BenchReport {
             );
         }
         if let Some((folio, others)) = self.homography.split_first() {
-            let _ = writeln!(out, "\nRatios Folio / OpenCV (below 1: Folio better):\n");
-            let _ = writeln!(out, "| against | mean error | worst error | time |");
-            let _ = writeln!(out, "|---|---:|---:|---:|");
-            for o in others {
-                let _ = writeln!(
-                    out,
-                    "| {} | {:.3} | {:.3} | {:.3} |",
-                    o.method,
-                    folio.rms_error_px / o.rms_error_px,
-                    folio.worst_error_px / o.worst_error_px,
-                    folio.median_us / o.median_us
-                );
-            }
+            let values = |r: &HomographyRow| vec![r.rms_error_px, r.worst_error_px, r.median_us];
+            let others: Vec<(&str, Vec<f64>)> = others.iter().map(|o| (o.method.as_str(), values(o))).collect();
+            write_ratio_table(
+                &mut out,
+                &["mean error", "worst error", "time"],
+                &values(folio),
+                &others,
+            );
         }
         out
+    }
+}
+
+/// A Markdown table of Folio's figures divided by each other method's.
+fn write_ratio_table(out: &mut String, columns: &[&str], folio: &[f64], others: &[(&str, Vec<f64>)]) {
+    let _ = writeln!(out, "\nRatios Folio / OpenCV (below 1: Folio better):\n");
+    let _ = writeln!(out, "| against | {} |", columns.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(columns.len()));
+    for (name, values) in others {
+        let ratios: Vec<String> = folio.iter().zip(values).map(|(f, o)| format!("{:.3}", f / o)).collect();
+        let _ = writeln!(out, "| {name} | {} |", ratios.join(" | "));
     }
 }

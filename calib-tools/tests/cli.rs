@@ -24,6 +24,16 @@ fn read_json(p: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
+/// Rotation (degrees) and translation (millimetres) error of the `base_T_cam` in a hand-eye
+/// result file against the truth.
+fn camera_pose_error(result: &Value, truth: &Rigid3) -> (Rigid3, f64, f64) {
+    let base_t_cam: Rigid3 = serde_json::from_value(result["base_T_cam"].clone()).unwrap();
+    let _: Rigid3 = serde_json::from_value(result["tool_T_target"].clone()).unwrap();
+    let rotation = base_t_cam.inverse().then_after(truth).angle_rad().to_degrees();
+    let translation = (base_t_cam.translation() - truth.translation()).norm() * 1e3;
+    (base_t_cam, rotation, translation)
+}
+
 fn samples_json(samples: &[folio_calib::handeye::HandEyeSample]) -> Value {
     let samples: Vec<Value> = samples
         .iter()
@@ -52,10 +62,11 @@ fn handeye_follows_the_contract_and_updates_the_calibration_file() {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
 
     let result = read_json(&output);
-    let base_t_cam: Rigid3 = serde_json::from_value(result["base_T_cam"].clone()).unwrap();
-    let _: Rigid3 = serde_json::from_value(result["tool_T_target"].clone()).unwrap();
-    let error = base_t_cam.inverse().then_after(&problem.base_t_cam);
-    assert!(error.angle_rad().to_degrees() < 0.2 && error.translation().norm() < 2e-3);
+    let (base_t_cam, rot_deg, trans_mm) = camera_pose_error(&result, &problem.base_t_cam);
+    assert!(
+        rot_deg < 0.2 && trans_mm < 2.0,
+        "camera pose off by {rot_deg:.3}° and {trans_mm:.2} mm"
+    );
     assert!(result["rms_rotation_deg"].as_f64().unwrap() < 0.5);
     assert!(result["rms_translation_mm"].as_f64().unwrap() < 2.5);
     let rejected: Vec<usize> = serde_json::from_value(result["rejected_samples"].clone()).unwrap();
@@ -291,12 +302,7 @@ fn hand_eye_from_board_images_recovers_the_camera_pose() {
     ]);
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let result = read_json(&result_path);
-    let base_t_cam: Rigid3 = serde_json::from_value(result["base_T_cam"].clone()).unwrap();
-    let error = base_t_cam.inverse().then_after(&problem.base_t_cam);
-    let (rot_deg, trans_mm) = (
-        error.angle_rad().to_degrees(),
-        (base_t_cam.translation() - problem.base_t_cam.translation()).norm() * 1e3,
-    );
+    let (_, rot_deg, trans_mm) = camera_pose_error(&result, &problem.base_t_cam);
     eprintln!("hand-eye from images: camera pose off by {rot_deg:.3}° and {trans_mm:.2} mm; {result}");
     assert!(
         rot_deg < 0.2 && trans_mm < 2.0,

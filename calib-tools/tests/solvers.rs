@@ -3,7 +3,7 @@
 use folio_calib::handeye::{check_motion_diversity, closed_form, solve_hand_eye, HandEyeParams, HandEyeSample};
 use folio_calib::homography::{direct_linear_transform, estimate_homography, transfer, HomographyParams};
 use folio_calib::opencv_reference::{OpenCvHandEyeInput, OpenCvHandEyeMethod};
-use folio_calib::synthetic::{hand_eye_problem, homography_problem, NoiseLevels};
+use folio_calib::synthetic::{hand_eye_problem, homography_problem, NoiseLevels, SyntheticHandEye};
 use folio_calib::CalibError;
 use folio_core::Rigid3;
 use nalgebra::{Point2, Rotation3, Vector3};
@@ -14,6 +14,19 @@ fn pose_error(estimate: &Rigid3, truth: &Rigid3) -> (f64, f64) {
         difference.angle_rad().to_degrees(),
         (estimate.translation() - truth.translation()).norm() * 1e3,
     )
+}
+
+/// The sample a noise-free camera gives at robot pose `base_t_tool`.
+fn exact_sample(problem: &SyntheticHandEye, base_t_tool: Rigid3) -> HandEyeSample {
+    let cam_t_target = problem
+        .base_t_cam
+        .inverse()
+        .then_after(&base_t_tool)
+        .then_after(&problem.tool_t_target);
+    HandEyeSample {
+        base_t_tool,
+        cam_t_target,
+    }
 }
 
 #[test]
@@ -73,15 +86,7 @@ fn hand_eye_refuses_degenerate_motion_sets() {
                 Vector3::z() * (0.2 * f64::from(i)),
                 Vector3::new(0.01 * f64::from(i), 0.0, 0.0),
             ));
-            let cam_t_target = problem
-                .base_t_cam
-                .inverse()
-                .then_after(&base_t_tool)
-                .then_after(&problem.tool_t_target);
-            HandEyeSample {
-                base_t_tool,
-                cam_t_target,
-            }
+            exact_sample(&problem, base_t_tool)
         })
         .collect();
     let err = check_motion_diversity(&about_one_axis).unwrap_err().to_string();
@@ -98,15 +103,7 @@ fn hand_eye_refuses_degenerate_motion_sets() {
                 start.rotation(),
                 start.translation() + Vector3::x() * (0.02 * f64::from(i)),
             );
-            let cam_t_target = problem
-                .base_t_cam
-                .inverse()
-                .then_after(&base_t_tool)
-                .then_after(&problem.tool_t_target);
-            HandEyeSample {
-                base_t_tool,
-                cam_t_target,
-            }
+            exact_sample(&problem, base_t_tool)
         })
         .collect();
     let err = solve_hand_eye(&translating, &HandEyeParams::default())
