@@ -128,9 +128,11 @@ pub fn document_seed(seed: u64, document: &Document) -> u64 {
     })
 }
 
-/// The seed of the damage of fragment `index` at the `level_number`-th level of a run.
-pub fn damage_seed(document_seed: u64, index: usize, level_number: usize) -> u64 {
-    document_seed.wrapping_add((index * 16 + level_number) as u64 + 1)
+/// The seed of the damage of fragment `index` at `level`. It depends on the level itself, not
+/// on its place in the run's list, so that a run of one level damages each fragment exactly as
+/// the full run does.
+pub fn damage_seed(document_seed: u64, index: usize, level: DamageLevel) -> u64 {
+    document_seed.wrapping_add((index * 16 + level as usize) as u64 + 1)
 }
 
 /// Runs the benchmark with the methods named in `config`; `on_trial` is called after every
@@ -197,10 +199,10 @@ fn run_document(
     let mut trials = Vec::new();
     for (index, cut) in fragments.iter().enumerate() {
         let fragment_area_cm2 = cut.area_px / page_px * config.tear.page_area_cm2;
-        for (level_number, &level) in config.levels.iter().enumerate() {
+        for &level in &config.levels {
             let variant = (level == DamageLevel::Medium).then(|| medium_variant(index));
             let damage = Damage::for_level(level, medium_variant(index));
-            let damaged = apply_damage(&cut.rgba, &damage, damage_seed(seed, index, level_number))?;
+            let damaged = apply_damage(&cut.rgba, &damage, damage_seed(seed, index, level))?;
             for &experiment in &config.experiments {
                 for value in experiment.values() {
                     let (image, new_t_old) = experiment.apply(&damaged, value)?;

@@ -68,3 +68,34 @@ fn fragments_of_real_pages_are_located_against_known_truth() {
         failed("sift-bf")
     );
 }
+
+/// A run of one damage level damages each fragment exactly as a run of several levels does, so
+/// that rerunning one cell of the benchmark reproduces it.
+#[test]
+fn a_level_gives_the_same_trials_whichever_other_levels_run() {
+    let references = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/references");
+    let documents = select_documents(
+        discover_documents(&references).expect("discover"),
+        &["letter-1882".into()],
+    )
+    .expect("select");
+    let config = |levels: Vec<DamageLevel>| BenchConfig {
+        documents: documents.clone(),
+        methods: vec!["sift-bf".into()],
+        levels,
+        experiments: vec![Experiment::Rotation],
+        fragments_per_document: 1,
+        seed: 5,
+        template_px: 1000,
+        tear: TearParams::default(),
+    };
+    let corner_errors = |levels: Vec<DamageLevel>| -> Vec<Option<f64>> {
+        let run = run_bench(&config(levels), &FeatureCache::disabled(), &|_| {}).expect("bench");
+        let mut strong: Vec<&Trial> = run.trials.iter().filter(|t| t.level == DamageLevel::Strong).collect();
+        strong.sort_by(|a, b| a.value.total_cmp(&b.value));
+        strong.iter().map(|t| t.corner_mae_px).collect()
+    };
+    let alone = corner_errors(vec![DamageLevel::Strong]);
+    assert_eq!(alone.len(), 10);
+    assert_eq!(alone, corner_errors(vec![DamageLevel::None, DamageLevel::Strong]));
+}
