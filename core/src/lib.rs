@@ -1,11 +1,13 @@
 //! Folio's shared domain types: 2D similarity poses between image frames, the located-fragment
 //! record that commands print, rigid 3D transforms between the workcell's frames, the camera
-//! model, the table plane and the calibration file. Heavy dependencies (OpenCV, ONNX Runtime,
-//! faer) stay out of this crate so that every other crate can use it.
+//! model, the table plane, the calibration file and the projector overlay protocol. Heavy
+//! dependencies (OpenCV, ONNX Runtime, faer, wgpu) stay out of this crate so that every other
+//! crate can use it.
 
 pub mod calibration;
 pub mod camera;
 pub mod located;
+pub mod overlay;
 pub mod plane;
 pub mod pose;
 pub mod rigid;
