@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs what Folio needs on a fresh Debian 12 machine, idempotently: the Debian packages
-# for building against OpenCV (and Python's OpenCV for the comparison script), and a Rust
+# for building against OpenCV (and Python's OpenCV for the comparison script), Mesa's Vulkan
+# software rasteriser (lavapipe) for the projector's renderer where there is no GPU, and a Rust
 # toolchain check. Quick once done: it only asks apt when a package is missing.
 set -euo pipefail
 
-packages=(pkg-config libopencv-dev libopencv-contrib-dev clang libclang-dev python3-opencv python3-numpy)
+packages=(pkg-config libopencv-dev libopencv-contrib-dev clang libclang-dev python3-opencv python3-numpy
+    mesa-vulkan-drivers libvulkan1)
 
 missing=()
 for package in "${packages[@]}"; do

@@ -1,0 +1,10 @@
+//! Folio's projector: draws the guidance overlay (the overlay protocol of `folio-core`) on the
+//! table.
+//!
+//! | module | job |
+//! |---|---|
+//! | `mesh` | a scene as triangles (lyon tessellation), image quads and text runs in projector pixels |
+//! | `render` | wgpu pipelines with 4× multisampling, glyphon text, and the headless renderer |
+
+pub mod mesh;
+pub mod render;
