@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Installs what Folio needs on a fresh Debian 12 machine, idempotently: the Debian packages
 # for building against OpenCV (and Python's OpenCV for the comparison script), Mesa's Vulkan
-# software rasteriser (lavapipe) for the projector's renderer where there is no GPU, and a Rust
-# toolchain check. Quick once done: it only asks apt when a package is missing.
+# software rasteriser (lavapipe) for the projector's renderer where there is no GPU, the X
+# libraries its window needs with Xvfb and xwd for the window test, and a Rust toolchain check. Quick once done: it only asks apt when a package is missing.
 set -euo pipefail
 
 packages=(pkg-config libopencv-dev libopencv-contrib-dev clang libclang-dev python3-opencv python3-numpy
-    mesa-vulkan-drivers libvulkan1)
+    mesa-vulkan-drivers libvulkan1
+    xvfb xauth x11-apps libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0)
 
 missing=()
 for package in "${packages[@]}"; do

@@ -1,10 +1,11 @@
-//! `folio-projector`: renders the overlay scene. Today it renders headless, to a PNG file, through the same
-//! pipeline the fullscreen window will use.
+//! `folio-projector`: draws an overlay scene fullscreen on the projector, or renders it headless
+//! to a PNG through the same pipeline.
 
 use anyhow::Context;
 use clap::Parser;
 use folio_core::overlay::Scene;
 use folio_projector::render::Headless;
+use folio_projector::window::run_fullscreen;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -12,37 +13,41 @@ use std::process::ExitCode;
 #[derive(Parser)]
 #[command(name = "folio-projector", version, about)]
 struct Cli {
-    /// Render one scene to an image instead of a window.
-    #[arg(long, requires_all = ["scene", "out"])]
+    /// Render the scene to an image instead of a window.
+    #[arg(long, requires = "out")]
     headless: bool,
     /// The scene file (JSON, the overlay protocol's scene).
     #[arg(long)]
-    scene: Option<PathBuf>,
-    /// Where to write the PNG.
-    #[arg(long)]
+    scene: PathBuf,
+    /// Where to write the PNG (with --headless).
+    #[arg(long, requires = "headless")]
     out: Option<PathBuf>,
-    /// Projector width, pixels.
+    /// The monitor to draw on fullscreen (0: the first).
+    #[arg(long, default_value_t = 0)]
+    monitor: usize,
+    /// Frame width with --headless, pixels.
     #[arg(long, default_value_t = 1920)]
     width: u32,
-    /// Projector height, pixels.
+    /// Frame height with --headless, pixels.
     #[arg(long, default_value_t = 1080)]
     height: u32,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let (true, Some(scene_path), Some(out)) = (cli.headless, cli.scene, cli.out) else {
-        anyhow::bail!("only --headless rendering is built so far: give --headless --scene S.json --out F.png");
-    };
-    anyhow::ensure!(
-        (16..=8192).contains(&cli.width) && (16..=8192).contains(&cli.height),
-        "--width and --height must be 16 to 8192 pixels"
-    );
-    let text = std::fs::read_to_string(&scene_path).with_context(|| format!("cannot read {}", scene_path.display()))?;
+    let scene_path = &cli.scene;
+    let text = std::fs::read_to_string(scene_path).with_context(|| format!("cannot read {}", scene_path.display()))?;
     let scene: Scene =
         serde_json::from_str(&text).with_context(|| format!("{} is not a scene", scene_path.display()))?;
     scene
         .validate()
         .with_context(|| format!("{} cannot be drawn", scene_path.display()))?;
+    let Some(out) = cli.out else {
+        return run_fullscreen(scene, cli.monitor);
+    };
+    anyhow::ensure!(
+        (16..=8192).contains(&cli.width) && (16..=8192).contains(&cli.height),
+        "--width and --height must be 16 to 8192 pixels"
+    );
     let mut renderer = Headless::new(cli.width, cli.height)?;
     let frame = renderer.render(&scene)?;
     frame.save_png(&out)?;

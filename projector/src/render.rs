@@ -73,8 +73,10 @@ pub enum RenderError {
     Readback(String),
 }
 
-/// The GPU device and queue.
+/// The GPU adapter, device and queue.
 pub struct Gpu {
+    /// The adapter (lavapipe where there is no GPU).
+    pub adapter: wgpu::Adapter,
     /// The device.
     pub device: wgpu::Device,
     /// Its queue.
@@ -92,7 +94,7 @@ impl Gpu {
         tracing::info!("graphics adapter: {}", adapter.get_info().name);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default()))
             .map_err(|e| RenderError::Device(e.to_string()))?;
-        Ok(Self { device, queue })
+        Ok(Self { adapter, device, queue })
     }
 }
 
@@ -461,6 +463,30 @@ fn pipeline(
     })
 }
 
+/// The multisampled colour target a frame of `size` is drawn into before it is resolved.
+pub fn multisample_target(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+    (width, height): (u32, u32),
+) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("multisampled frame"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: SAMPLE_COUNT,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&Default::default())
+}
+
 /// Renders scenes into an offscreen texture and reads the pixels back.
 pub struct Headless {
     gpu: Gpu,
@@ -516,29 +542,22 @@ impl Headless {
     pub fn render(&mut self, scene: &Scene) -> Result<Frame, RenderError> {
         let (width, height) = self.size;
         let device = &self.gpu.device;
-        let texture = |samples: u32, usage: wgpu::TextureUsages| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("headless frame"),
-                size: wgpu::Extent3d {
-                    width,
-                    height,
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format: FRAME_FORMAT,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let multisampled = texture(SAMPLE_COUNT, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let resolved = texture(
-            1,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        );
+        let resolved = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("headless frame"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FRAME_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
         let views = (
-            multisampled.create_view(&Default::default()),
+            multisample_target(device, FRAME_FORMAT, (width, height)),
             resolved.create_view(&Default::default()),
         );
         let commands = self
