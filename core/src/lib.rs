@@ -8,6 +8,7 @@ pub mod calibration;
 pub mod camera;
 pub mod located;
 pub mod overlay;
+pub mod overlay_client;
 pub mod plane;
 pub mod pose;
 pub mod rigid;

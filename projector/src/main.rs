@@ -5,8 +5,9 @@ use anyhow::Context;
 use clap::Parser;
 use folio_core::overlay::Scene;
 use folio_projector::render::Headless;
+use folio_projector::server;
 use folio_projector::window::run_fullscreen;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Draw Folio's guidance overlay.
@@ -14,11 +15,14 @@ use std::process::ExitCode;
 #[command(name = "folio-projector", version, about)]
 struct Cli {
     /// Render the scene to an image instead of a window.
-    #[arg(long, requires = "out")]
+    #[arg(long, requires_all = ["out", "scene"])]
     headless: bool,
-    /// The scene file (JSON, the overlay protocol's scene).
-    #[arg(long)]
-    scene: PathBuf,
+    /// A scene file (JSON, the overlay protocol's scene) to show; required with --headless.
+    #[arg(long, required_unless_present = "socket")]
+    scene: Option<PathBuf>,
+    /// The overlay socket to listen on (created with mode 0600) for the console's scenes.
+    #[arg(long, conflicts_with = "headless")]
+    socket: Option<PathBuf>,
     /// Where to write the PNG (with --headless).
     #[arg(long, requires = "headless")]
     out: Option<PathBuf>,
@@ -33,23 +37,27 @@ struct Cli {
     height: u32,
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
-    let scene_path = &cli.scene;
-    let text = std::fs::read_to_string(scene_path).with_context(|| format!("cannot read {}", scene_path.display()))?;
-    let scene: Scene =
-        serde_json::from_str(&text).with_context(|| format!("{} is not a scene", scene_path.display()))?;
+fn read_scene(path: &Path) -> anyhow::Result<Scene> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let scene: Scene = serde_json::from_str(&text).with_context(|| format!("{} is not a scene", path.display()))?;
     scene
         .validate()
-        .with_context(|| format!("{} cannot be drawn", scene_path.display()))?;
-    let Some(out) = cli.out else {
-        return run_fullscreen(scene, cli.monitor);
+        .with_context(|| format!("{} cannot be drawn", path.display()))?;
+    Ok(scene)
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let scene = cli.scene.as_deref().map(read_scene).transpose()?;
+    let (Some(out), Some(scene)) = (cli.out, &scene) else {
+        let socket = cli.socket.as_deref().map(server::listen).transpose()?;
+        return run_fullscreen(scene, cli.monitor, socket);
     };
     anyhow::ensure!(
         (16..=8192).contains(&cli.width) && (16..=8192).contains(&cli.height),
         "--width and --height must be 16 to 8192 pixels"
     );
     let mut renderer = Headless::new(cli.width, cli.height)?;
-    let frame = renderer.render(&scene)?;
+    let frame = renderer.render(scene)?;
     frame.save_png(&out)?;
     tracing::info!("wrote {} ({}x{})", out.display(), cli.width, cli.height);
     Ok(())

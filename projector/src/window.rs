@@ -3,8 +3,10 @@
 //! vsync, and a redraw only when something changes: a new scene, a resize, or a blink.
 
 use crate::render::{multisample_target, Gpu, RenderError, SceneRenderer};
-use folio_core::overlay::{Emphasis, Scene};
-use std::sync::Arc;
+use crate::server::{self, ServerEvent};
+use folio_core::overlay::{Emphasis, Frame, Item, Message, Reply, Scene, Shape, Style};
+use std::os::unix::net::UnixListener;
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 use winit::application::ApplicationHandler;
 use winit::event::WindowEvent;
@@ -14,16 +16,21 @@ use winit::window::{Fullscreen, Window, WindowId};
 /// Blinking items are shown and hidden this often.
 const BLINK_PERIOD: Duration = Duration::from_millis(500);
 
-/// Runs the fullscreen projector showing `scene` on monitor `monitor` (0: the first) until the
-/// window is closed.
-pub fn run_fullscreen(scene: Scene, monitor: usize) -> anyhow::Result<()> {
-    let event_loop = EventLoop::new()?;
+/// Runs the fullscreen projector on monitor `monitor` (0: the first) until the window is
+/// closed, showing `scene` (or the idle screen) and, with `socket`, whatever consoles send there.
+pub fn run_fullscreen(scene: Option<Scene>, monitor: usize, socket: Option<UnixListener>) -> anyhow::Result<()> {
+    let event_loop = EventLoop::<ServerEvent>::with_user_event().build()?;
+    if let Some(listener) = socket {
+        let proxy = event_loop.create_proxy();
+        std::thread::spawn(move || server::serve(listener, move |event| proxy.send_event(event).is_ok()));
+    }
     let mut app = Projector {
-        scene,
+        scene: scene.unwrap_or_else(idle_scene),
         monitor,
         state: None,
         blink_on: true,
         next_blink: Instant::now() + BLINK_PERIOD,
+        waiting: Vec::new(),
         failure: None,
     };
     event_loop.run_app(&mut app)?;
@@ -49,7 +56,30 @@ struct Projector {
     state: Option<Surface>,
     blink_on: bool,
     next_blink: Instant,
+    /// Replies to send once the next frame is on screen.
+    waiting: Vec<mpsc::Sender<Reply>>,
     failure: Option<anyhow::Error>,
+}
+
+/// What the projector shows with no console: a dim line of text in the middle of the table.
+fn idle_scene() -> Scene {
+    Scene {
+        items: vec![Item {
+            id: "idle".into(),
+            shape: Shape::Text {
+                at: [40.0, 40.0],
+                text: "Folio projector: waiting for the console".into(),
+                size_px: 28.0,
+            },
+            frame: Frame::Projector,
+            style: Style {
+                color: [90, 90, 90, 255],
+                ..Style::default()
+            },
+            emphasis: Default::default(),
+        }],
+        ..Scene::default()
+    }
 }
 
 impl Projector {
@@ -167,7 +197,52 @@ impl Surface {
     }
 }
 
-impl ApplicationHandler for Projector {
+impl Projector {
+    /// Applies a console's message; the reply waits for the frame that shows it.
+    fn receive(&mut self, message: Message, reply: mpsc::Sender<Reply>) {
+        let outcome = match message {
+            Message::Scene(scene) => {
+                self.scene = scene;
+                Ok(())
+            }
+            Message::Update(update) => self.scene.apply(update),
+            Message::Idle => {
+                self.scene = idle_scene();
+                Ok(())
+            }
+            Message::Hello { .. } => Ok(()),
+        };
+        match outcome {
+            Ok(()) => {
+                self.waiting.push(reply);
+                if let Some(state) = &self.state {
+                    state.window.request_redraw();
+                }
+            }
+            Err(error) => {
+                tracing::error!("overlay update refused: {error}");
+                let _ = reply.send(Reply::Error {
+                    message: error.to_string(),
+                });
+            }
+        }
+    }
+}
+
+impl ApplicationHandler<ServerEvent> for Projector {
+    fn user_event(&mut self, _event_loop: &ActiveEventLoop, event: ServerEvent) {
+        match event {
+            ServerEvent::Message(message, reply) => self.receive(message, reply),
+            ServerEvent::ClientGone => {
+                tracing::info!("the console went away: idle screen");
+                self.scene = idle_scene();
+                if let Some(state) = &self.state {
+                    state.window.request_redraw();
+                }
+            }
+        }
+    }
+
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         if self.state.is_some() {
             return;
@@ -193,8 +268,17 @@ impl ApplicationHandler for Projector {
                 state.window.request_redraw();
             }
             WindowEvent::RedrawRequested => {
-                if let Err(error) = state.draw(&self.scene, self.blink_on) {
-                    tracing::error!("drawing failed: {error}");
+                let reply = match state.draw(&self.scene, self.blink_on) {
+                    Ok(()) => Reply::Ok,
+                    Err(error) => {
+                        tracing::error!("drawing failed: {error}");
+                        Reply::Error {
+                            message: error.to_string(),
+                        }
+                    }
+                };
+                for waiting in self.waiting.drain(..) {
+                    let _ = waiting.send(reply.clone());
                 }
             }
             _ => {}
