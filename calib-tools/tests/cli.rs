@@ -309,3 +309,37 @@ fn hand_eye_from_board_images_recovers_the_camera_pose() {
         "camera pose off by {rot_deg:.3}° and {trans_mm:.2} mm"
     );
 }
+
+/// `pattern render --scene-out` writes a scene that `folio-projector --scene` shows: the
+/// pattern image over the whole projector.
+#[test]
+fn the_pattern_comes_as_a_projector_scene_too() {
+    use base64::Engine;
+    let dir = tempfile::tempdir().unwrap();
+    let (image, scene_path) = (dir.path().join("pattern.png"), dir.path().join("pattern-scene.json"));
+    let run = folio_calib(&[
+        "pattern",
+        "render",
+        "--width",
+        "1280",
+        "--height",
+        "720",
+        "--out",
+        path(&image),
+        "--scene-out",
+        path(&scene_path),
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let scene: folio_core::overlay::Scene = serde_json::from_value(read_json(&scene_path)).unwrap();
+    scene.validate().unwrap();
+    let folio_core::overlay::Shape::Image { rect, png_base64 } = &scene.items[0].shape else {
+        panic!("not an image item");
+    };
+    assert_eq!(*rect, [0.0, 0.0, 1280.0, 720.0]);
+    let png = base64::engine::general_purpose::STANDARD.decode(png_base64).unwrap();
+    assert_eq!(
+        png,
+        std::fs::read(&image).unwrap(),
+        "the scene carries the very pattern image"
+    );
+}
