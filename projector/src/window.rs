@@ -166,17 +166,19 @@ impl Surface {
         );
     }
 
-    fn draw(&mut self, scene: &Scene, blink_on: bool) -> Result<(), RenderError> {
+    /// Draws and presents a frame; `false` when the surface was not ready and a redraw is
+    /// asked for instead.
+    fn draw(&mut self, scene: &Scene, blink_on: bool) -> Result<bool, RenderError> {
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(frame) | wgpu::CurrentSurfaceTexture::Suboptimal(frame) => frame,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 self.surface.configure(&self.gpu.device, &self.config);
                 self.window.request_redraw();
-                return Ok(());
+                return Ok(false);
             }
             wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
                 self.window.request_redraw();
-                return Ok(());
+                return Ok(false);
             }
             wgpu::CurrentSurfaceTexture::Validation => {
                 return Err(RenderError::Device("the surface texture failed validation".into()))
@@ -193,7 +195,7 @@ impl Surface {
         self.gpu.queue.submit([commands]);
         self.window.pre_present_notify();
         self.gpu.queue.present(frame);
-        Ok(())
+        Ok(true)
     }
 }
 
@@ -269,7 +271,8 @@ impl ApplicationHandler<ServerEvent> for Projector {
             }
             WindowEvent::RedrawRequested => {
                 let reply = match state.draw(&self.scene, self.blink_on) {
-                    Ok(()) => Reply::Ok,
+                    Ok(false) => return,
+                    Ok(true) => Reply::Ok,
                     Err(error) => {
                         tracing::error!("drawing failed: {error}");
                         Reply::Error {
