@@ -19,6 +19,7 @@
 
 use crate::error::{CalibError, Result};
 use crate::least_squares::{self, LeastSquaresProblem, LevenbergMarquardt};
+use crate::ransac;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use folio_core::Rigid3;
@@ -426,7 +427,11 @@ fn ransac_inliers(samples: &[HandEyeSample], params: &HandEyeParams, noise: &Noi
         let cost: f64 = errors.iter().map(|e| e.min(1.0).powi(2)).sum();
         if best.as_ref().is_none_or(|(best_cost, _)| cost < *best_cost) {
             let inliers: Vec<usize> = (0..samples.len()).filter(|&i| errors[i] <= 1.0).collect();
-            needed = draws_needed(inliers.len() as f64 / samples.len() as f64, params.confidence);
+            needed = ransac::draws_needed(
+                inliers.len() as f64 / samples.len() as f64,
+                MIN_SAMPLES,
+                params.confidence,
+            );
             best = Some((cost, inliers));
         }
     }
@@ -437,18 +442,6 @@ fn ransac_inliers(samples: &[HandEyeSample], params: &HandEyeParams, noise: &Noi
             samples.len()
         ))),
     }
-}
-
-/// RANSAC draws of three samples needed to see an all-inlier triple with the given confidence.
-fn draws_needed(inlier_share: f64, confidence: f64) -> usize {
-    let all_inliers = inlier_share.powi(MIN_SAMPLES as i32);
-    if all_inliers >= 1.0 {
-        return 1;
-    }
-    if all_inliers <= 0.0 {
-        return usize::MAX;
-    }
-    ((1.0 - confidence).ln() / (1.0 - all_inliers).ln()).ceil().max(1.0) as usize
 }
 
 /// The joint refinement problem over `(base_T_cam, tool_T_target)`.

@@ -11,6 +11,7 @@
 
 use crate::error::{CalibError, Result};
 use crate::least_squares::{self, LeastSquaresProblem, LevenbergMarquardt};
+use crate::ransac;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
 use nalgebra::{Matrix3, Point2, Vector3};
@@ -317,18 +318,6 @@ fn minimal_sample_degenerate(points: &[Point2<f64>], indices: &[usize]) -> bool 
     })
 }
 
-/// LO-RANSAC draws needed for an all-inlier quadruple with the given confidence.
-fn draws_needed(inlier_share: f64, confidence: f64) -> usize {
-    let all_inliers = inlier_share.powi(MIN_CORRESPONDENCES as i32);
-    if all_inliers >= 1.0 {
-        return 1;
-    }
-    if all_inliers <= 0.0 {
-        return usize::MAX;
-    }
-    ((1.0 - confidence).ln() / (1.0 - all_inliers).ln()).ceil().max(1.0) as usize
-}
-
 /// The robust homography `dst ~ H · src`: LO-RANSAC, then symmetric-transfer refinement.
 pub fn estimate_homography(
     src: &[Point2<f64>],
@@ -376,7 +365,11 @@ pub fn estimate_homography(
             }
             _ => {
                 let optimised = search.locally_optimise(candidate);
-                needed = draws_needed(optimised.2.len() as f64 / src.len() as f64, params.confidence);
+                needed = ransac::draws_needed(
+                    optimised.2.len() as f64 / src.len() as f64,
+                    MIN_CORRESPONDENCES,
+                    params.confidence,
+                );
                 best = Some(optimised);
             }
         }

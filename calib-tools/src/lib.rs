@@ -11,6 +11,7 @@
 //! | `handeye` | AX = YB: closed form, robust sample selection, joint SE(3) refinement |
 //! | `plane_fit` | the table plane from points in the camera frame |
 //! | `least_squares` | the Levenberg–Marquardt loop the refinements share |
+//! | `ransac` | the draw count the RANSAC loops share |
 //! | `synthetic` | noisy synthetic calibration data with known truth, for tests and benchmarks |
 //! | `opencv_reference` | OpenCV's solvers on the same data, for the benchmark |
 //! | `bench` | the benchmark of Folio's solvers against OpenCV's |
@@ -27,6 +28,7 @@ pub mod opencv_reference;
 pub mod pattern;
 pub mod plane_fit;
 pub mod provenance;
+pub mod ransac;
 pub mod synthetic;
 
 pub use error::{CalibError, Result};

@@ -5,8 +5,9 @@
 
 use crate::camera::CameraIntrinsics;
 use crate::plane::{Plane, PlaneError};
+use crate::pose::homography_defect;
 use crate::rigid::Rigid3;
-use nalgebra::{Matrix3, Point2, Point3};
+use nalgebra::{Point2, Point3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -286,15 +287,10 @@ fn check_residual(name: &str, value: f64) -> Result<(), String> {
 }
 
 fn check_homography(rows: &[[f64; 3]; 3]) -> Result<(), String> {
-    let h = Matrix3::from_fn(|r, c| rows[r][c]);
-    if h.iter().any(|v| !v.is_finite()) {
-        return Err("projector homography has a value that is not finite".into());
+    match homography_defect(rows) {
+        Some(defect) => Err(format!("projector homography {defect}")),
+        None => Ok(()),
     }
-    let scale = h.norm();
-    if scale == 0.0 || (h / scale).determinant().abs() < 1e-12 {
-        return Err("projector homography is singular".into());
-    }
-    Ok(())
 }
 
 #[cfg(test)]

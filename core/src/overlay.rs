@@ -9,6 +9,7 @@
 //! ([`decode_message`]) so that a malformed or oversized one is refused with a reason instead of
 //! reaching the renderer.
 
+use crate::pose::homography_defect;
 use nalgebra::{Matrix3, Point2, Vector3};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -399,8 +400,7 @@ impl Item {
             Shape::Arrow { from, to } => vec![*from, *to],
             Shape::Text { at, .. } => vec![*at],
             Shape::Box { rect, .. } | Shape::Image { rect, .. } | Shape::Chessboard { rect, .. } => {
-                let [x, y, w, h] = *rect;
-                vec![[x, y], [x + w, y], [x + w, y + h], [x, y + h]]
+                rect_corners(rect).to_vec()
             }
         };
         raw.into_iter()
@@ -410,6 +410,12 @@ impl Item {
             })
             .collect()
     }
+}
+
+/// The four corners of `[x, y, w, h]`: top-left, top-right, bottom-right, bottom-left.
+pub fn rect_corners(rect: &[f64; 4]) -> [[f64; 2]; 4] {
+    let [x, y, w, h] = *rect;
+    [[x, y], [x + w, y], [x + w, y + h], [x, y + h]]
 }
 
 fn invalid(what: String) -> OverlayError {
@@ -445,12 +451,10 @@ fn check_rect(rect: &[f64; 4]) -> Result<(), String> {
 }
 
 fn check_homography(rows: &[[f64; 3]; 3]) -> Result<(), OverlayError> {
-    let h = Matrix3::from_fn(|r, c| rows[r][c]);
-    let norm = h.norm();
-    if !norm.is_finite() || norm == 0.0 || (h / norm).determinant().abs() < 1e-12 {
-        return Err(invalid("projector_h_camera must be finite and non-singular".into()));
+    match homography_defect(rows) {
+        Some(_) => Err(invalid("projector_h_camera must be finite and non-singular".into())),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -185,6 +185,17 @@ impl TryFrom<[[f64; 3]; 3]> for Similarity2 {
     }
 }
 
+/// Why a 3×3 row-major homography cannot map points: `None` when it is usable, otherwise
+/// "has a value that is not finite" or "is singular" (checked after scaling to unit norm).
+pub fn homography_defect(rows: &[[f64; 3]; 3]) -> Option<&'static str> {
+    let h = Matrix3::from_fn(|r, c| rows[r][c]);
+    if h.iter().any(|v| !v.is_finite()) {
+        return Some("has a value that is not finite");
+    }
+    let norm = h.norm();
+    (norm == 0.0 || (h / norm).determinant().abs() < 1e-12).then_some("is singular")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,7 +3,7 @@
 //! projector pixels (camera-frame items mapped through the scene's homography).
 
 use base64::Engine;
-use folio_core::overlay::{Emphasis, Item, Rgba, Scene, Shape, Style};
+use folio_core::overlay::{rect_corners, Emphasis, Item, Rgba, Scene, Shape, Style};
 use lyon::math::point;
 use lyon::path::Path;
 use lyon::tessellation::{
@@ -159,7 +159,6 @@ impl SceneMesh {
                     id: item.id.clone(),
                     reason,
                 })?;
-                self.flush_triangles_before_image();
                 self.images.push(ImageQuad {
                     corners: rect_corners(rect).map(map),
                     size,
@@ -170,23 +169,6 @@ impl SceneMesh {
             Shape::Chessboard { rect, squares } => self.chessboard(rect, *squares, map).map_err(tessellation)?,
         }
         Ok(())
-    }
-
-    /// Ends the current triangle step so that an image drawn next lands over it.
-    fn flush_triangles_before_image(&mut self) {
-        let drawn: u32 = self
-            .steps
-            .iter()
-            .filter_map(|s| match s {
-                DrawStep::Triangles(range) => Some(range.end),
-                DrawStep::Image(_) => None,
-            })
-            .max()
-            .unwrap_or(0);
-        let pending = self.indices.len() as u32;
-        if pending > drawn {
-            self.steps.push(DrawStep::Triangles(drawn..pending));
-        }
     }
 
     /// Fills (if the style has a fill and the outline is closed) and strokes a polyline.
@@ -290,12 +272,6 @@ impl SceneMesh {
         }
         Ok(())
     }
-}
-
-/// The four corners of `[x, y, w, h]`: top-left, top-right, bottom-right, bottom-left.
-fn rect_corners(rect: &[f64; 4]) -> [[f64; 2]; 4] {
-    let [x, y, w, h] = *rect;
-    [[x, y], [x + w, y], [x + w, y + h], [x, y + h]]
 }
 
 fn polyline(points: &[[f32; 2]], closed: bool) -> Path {
