@@ -1,8 +1,10 @@
 //! `folio bench`: the damaged-fragment robustness benchmark over the bundled references (or a
 //! subset), with a progress bar, writing the report folder and printing the summary as JSON;
-//! `folio bench robot` runs the robot's repeatability experiment instead (`crate::robot_bench`).
+//! `folio bench robot` runs the robot's repeatability experiment instead (`crate::robot_bench`),
+//! `folio bench segment` the segmentation benchmark (`crate::segment_bench`).
 
 use crate::robot_bench::{self, RobotBenchArgs};
+use crate::segment_bench::{self, SegmentBenchArgs};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use folio_eval::bench::{run_bench, single_threaded_opencv, BenchConfig};
@@ -65,12 +67,16 @@ enum OtherBench {
     /// The robot's placement repeatability on the simulated cell (4, 16 and 64 cm² fragments,
     /// noise model on and off), written to robot.json, robot.md and robot-boxplot.svg.
     Robot(RobotBenchArgs),
+    /// Segmentation of synthetic table scenes by every method, scored against the truth,
+    /// written to segmentation.json and segmentation.md.
+    Segment(SegmentBenchArgs),
 }
 
 /// Runs `folio bench` (or the benchmark it names).
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     match args.other {
         Some(OtherBench::Robot(robot)) => robot_bench::run(robot),
+        Some(OtherBench::Segment(segment)) => segment_bench::run(segment),
         None => run_matchers(args),
     }
 }

@@ -1,11 +1,13 @@
 //! `folio`: the command line of the Folio reconstruction system. Batch subcommands for now:
 //! `locate` (where do these fragments belong in the template?), `bench` (the damaged-fragment
-//! robustness benchmark; `bench robot`, the robot's placement repeatability), `tear` (test fragments with ground truth) and `methods` (what is built). Machine output goes to stdout, logs to
+//! robustness benchmark; `bench robot`, the robot's placement repeatability), `segment` (find the fragments in a camera image), `tear` (test fragments with ground truth) and `methods` (what is built). Machine output goes to stdout, logs to
 //! stderr.
 
 mod bench_command;
 mod locate_command;
 mod robot_bench;
+mod segment_bench;
+mod segment_command;
 mod tear_command;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +31,9 @@ enum Command {
     /// Run the damaged-fragment robustness benchmark (or, `bench robot`, the robot's placement
     /// repeatability) and write a report folder.
     Bench(bench_command::BenchArgs),
+    /// Find the fragments lying in a camera image; writes a cut-out per fragment and
+    /// fragments.json.
+    Segment(segment_command::SegmentArgs),
     /// Tear fragments from a page digitally, with their ground truth (test data for `locate`).
     Tear(tear_command::TearArgs),
     /// List the localisation methods this build provides.
@@ -44,6 +49,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Locate(args) => locate_command::run(args),
         Command::Bench(args) => bench_command::run(args),
+        Command::Segment(args) => segment_command::run(args),
         Command::Tear(args) => tear_command::run(args),
         Command::Methods => {
             for method in folio_vision::available_methods() {

@@ -12,7 +12,9 @@ pub mod experiment;
 pub mod metrics;
 pub mod noise;
 pub mod report;
+pub mod segmentation;
 pub mod study;
+pub mod table_scene;
 pub mod tear;
 
 pub use error::EvalError;

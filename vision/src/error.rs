@@ -48,6 +48,34 @@ pub enum VisionError {
         /// The template.
         name: String,
     },
+    /// A camera image cannot be segmented into fragments.
+    #[error("cannot segment: {problem}")]
+    Segment {
+        /// Why.
+        problem: String,
+    },
+    /// ONNX Runtime could not be loaded (missing or unusable library).
+    #[error("{problem}")]
+    OnnxRuntime {
+        /// What is missing or wrong, with the command that installs it.
+        problem: String,
+    },
+    /// A model file is not in the model store.
+    #[error("model {path} not found; run {fetch} to install it")]
+    ModelMissing {
+        /// Where the model was looked for.
+        path: PathBuf,
+        /// The command that installs it.
+        fetch: &'static str,
+    },
+    /// A model file could not be opened or run.
+    #[error("model {path}: {problem}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// What went wrong.
+        problem: String,
+    },
     /// `--method` named something that is not built.
     #[error("unknown method '{name}'; available: {available}")]
     UnknownMethod {

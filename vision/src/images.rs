@@ -138,6 +138,26 @@ impl FragmentImage {
     }
 }
 
+/// Reads a colour image file (a camera frame) as 8-bit BGR; gray and BGRA files are converted.
+/// Errors name the file: unreadable, or not a decodable image.
+pub fn read_bgr(path: &Path) -> Result<Mat, VisionError> {
+    let image = decode(path, &read_file(path)?)?;
+    let code = match image.channels() {
+        3 => return Ok(image),
+        1 => imgproc::COLOR_GRAY2BGR,
+        4 => imgproc::COLOR_BGRA2BGR,
+        n => {
+            return Err(VisionError::OpenCv(opencv::Error::new(
+                core::StsBadArg,
+                format!("{}: images with {n} channels are not supported", path.display()),
+            )))
+        }
+    };
+    let mut bgr = Mat::default();
+    imgproc::cvt_color_def(&image, &mut bgr, code)?;
+    Ok(bgr)
+}
+
 fn read_file(path: &Path) -> Result<Vec<u8>, VisionError> {
     std::fs::read(path).map_err(|source| VisionError::Read {
         path: path.to_path_buf(),

@@ -11,7 +11,9 @@ pub mod images;
 pub mod matcher;
 pub mod matching;
 pub mod methods;
+pub mod onnx;
 pub mod pose_fit;
+pub mod segment;
 pub mod verify;
 pub mod warp;
 

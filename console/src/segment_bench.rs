@@ -1,0 +1,187 @@
+//! `folio bench segment`: every segmentation method on the same synthetic table scenes built
+//! from the bundled references (5 to 20 fragments each, some touching, some nearly touching,
+//! shadows, textured tables), scored against the truth; writes `segmentation.json`,
+//! `segmentation.md` and the first scene as `segmentation-scene.png`.
+
+use anyhow::Context;
+use clap::Args;
+use folio_eval::documents::{discover_documents, load_page};
+use folio_eval::segmentation::{run_segmentation_bench, MethodResult, SegmentationBenchConfig};
+use folio_eval::table_scene::{render_scene, ScenePages, SceneParams};
+use folio_vision::onnx::ModelStore;
+use folio_vision::segment::{SegmentMethod, Segmenter};
+use indicatif::{ProgressBar, ProgressStyle};
+use opencv::core::{Mat, Point, Scalar, Vector};
+use opencv::prelude::*;
+use opencv::{imgcodecs, imgproc};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `folio bench segment`.
+#[derive(Args)]
+pub struct SegmentBenchArgs {
+    /// Folder of reference pages, `<type>/<name>.png|jpg`.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/references"))]
+    references: PathBuf,
+    /// Methods (comma separated): u2netp, u2net, classical.
+    #[arg(long, value_delimiter = ',', default_value = "u2netp,u2net,classical")]
+    methods: Vec<String>,
+    /// Scenes to render and segment.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]
+    scenes: u64,
+    /// Seed of the first scene; scene k uses seed + k.
+    #[arg(long, default_value_t = 2026)]
+    seed: u64,
+    /// CPU threads for the networks.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Report folder.
+    #[arg(long, default_value = "bench-report")]
+    out: PathBuf,
+}
+
+/// Runs `folio bench segment`.
+pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
+    let methods = args
+        .methods
+        .iter()
+        .map(|name| SegmentMethod::from_name(name))
+        .collect::<Result<Vec<_>, _>>()?;
+    let params = SceneParams::default();
+    let page_px = (29.7 * params.px_per_cm).round() as i32;
+    let pages = discover_documents(&args.references)?
+        .iter()
+        .map(|document| load_page(document, page_px))
+        .collect::<Result<Vec<_>, _>>()?;
+    let pages = ScenePages::new(pages)?;
+    let progress = ProgressBar::new(args.scenes);
+    progress.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let store = ModelStore::in_user_cache_dir();
+    let config = SegmentationBenchConfig {
+        methods,
+        scenes: args.scenes,
+        first_seed: args.seed,
+        scene: params.clone(),
+        threads: args.threads,
+    };
+    let results = run_segmentation_bench(&pages, &config, &store, || progress.inc(1))?;
+    progress.finish_and_clear();
+
+    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
+    let json_path = args.out.join("segmentation.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&results)? + "\n")
+        .with_context(|| format!("{}: cannot write", json_path.display()))?;
+    let markdown_path = args.out.join("segmentation.md");
+    std::fs::write(&markdown_path, markdown(&results, &args))
+        .with_context(|| format!("{}: cannot write", markdown_path.display()))?;
+    let sample = render_scene(&pages, args.seed, &params)?;
+    let sample_path = args.out.join("segmentation-scene.png");
+    anyhow::ensure!(
+        imgcodecs::imwrite(&sample_path, &sample.image, &Vector::new())?,
+        "{}: cannot write",
+        sample_path.display()
+    );
+    for result in results.iter().filter(|result| result.missing.is_none()) {
+        let method = SegmentMethod::from_name(&result.method)?;
+        let overlay_path = args.out.join(format!("segmentation-{}.png", result.method));
+        write_overlay(&sample.image, method, &store, args.threads, &overlay_path)?;
+    }
+    tracing::info!("segmentation report written to {}", args.out.display());
+    let summary: Vec<serde_json::Value> = results.iter().map(summary_of).collect();
+    println!("{}", serde_json::to_string(&summary)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The first scene with `method`'s fragments outlined (holes too) and numbered, so that a person
+/// can see what it found.
+fn write_overlay(
+    image: &Mat,
+    method: SegmentMethod,
+    store: &ModelStore,
+    threads: usize,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
+    let fragments = Segmenter::new(method, store, threads)?.segment(image)?;
+    let mut overlay = image.try_clone()?;
+    let colour = Scalar::new(60.0, 220.0, 60.0, 0.0);
+    for fragment in &fragments {
+        let mut outlines = Vector::<Vector<Point>>::new();
+        for contour in std::iter::once(&fragment.outer_contour).chain(&fragment.inner_contours) {
+            outlines.push(contour.iter().map(|&[x, y]| Point::new(x, y)).collect());
+        }
+        imgproc::polylines(&mut overlay, &outlines, true, colour, 2, imgproc::LINE_AA, 0)?;
+        let [cx, cy] = fragment.centroid;
+        let at = Point::new(cx.round() as i32 - 10, cy.round() as i32 + 10);
+        let label = fragment.index.to_string();
+        imgproc::put_text(
+            &mut overlay,
+            &label,
+            at,
+            imgproc::FONT_HERSHEY_SIMPLEX,
+            1.0,
+            Scalar::new(0.0, 0.0, 255.0, 0.0),
+            2,
+            imgproc::LINE_AA,
+            false,
+        )?;
+    }
+    anyhow::ensure!(
+        imgcodecs::imwrite(path, &overlay, &Vector::new())?,
+        "{}: cannot write",
+        path.display()
+    );
+    Ok(())
+}
+
+fn summary_of(result: &MethodResult) -> serde_json::Value {
+    match &result.missing {
+        Some(why) => serde_json::json!({"method": result.method, "missing": why}),
+        None => {
+            let (found, fragments) = result.found();
+            serde_json::json!({
+                "method": result.method,
+                "mean_iou": result.mean_iou(),
+                "found": found,
+                "fragments": fragments,
+                "extra": result.extra(),
+                "perfect_scenes": result.perfect_scenes(),
+                "median_ms": result.median_ms(),
+            })
+        }
+    }
+}
+
+fn markdown(results: &[MethodResult], args: &SegmentBenchArgs) -> String {
+    let mut text = format!(
+        "# Segmentation on synthetic table scenes\n\n`folio bench segment --scenes {} --seed {}`: {} scenes of 1920×1080 px, \
+         5–20 fragments each.\n\n| method | mean IoU | found | extra | scenes with every fragment and nothing else | median ms per frame |\n|---|---|---|---|---|---|\n",
+        args.scenes,
+        args.seed,
+        args.scenes
+    );
+    for result in results {
+        match &result.missing {
+            Some(why) => {
+                let _ = writeln!(text, "| {} | missing: {why} | | | | |", result.method);
+            }
+            None => {
+                let (found, fragments) = result.found();
+                let _ = writeln!(
+                    text,
+                    "| {} | {:.4} | {found}/{fragments} | {} | {}/{} | {:.0} |",
+                    result.method,
+                    result.mean_iou(),
+                    result.extra(),
+                    result.perfect_scenes(),
+                    result.scenes.len(),
+                    result.median_ms()
+                );
+            }
+        }
+    }
+    text
+}

@@ -1,0 +1,82 @@
+//! `folio segment IMAGE --out DIR [--method NAME]`: finds the fragments lying in a camera image
+//! and writes one RGBA cut-out per fragment (alpha = mask, covering exactly its bounding box)
+//! and `DIR/fragments.json`, as DESIGN.md's contract says.
+
+use anyhow::Context;
+use clap::Args;
+use folio_vision::onnx::ModelStore;
+use folio_vision::segment::{SegmentMethod, Segmenter};
+use opencv::core::Vector;
+use opencv::imgcodecs;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `folio segment`.
+#[derive(Args)]
+pub struct SegmentArgs {
+    /// The camera image (any format OpenCV reads).
+    image: PathBuf,
+    /// Folder for the cut-outs and fragments.json (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// u2netp, u2net or classical; default: u2netp when its model is installed, else classical.
+    #[arg(long)]
+    method: Option<String>,
+    /// CPU threads for the network.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+}
+
+/// One entry of fragments.json.
+#[derive(Serialize)]
+struct FragmentEntry {
+    index: usize,
+    file: String,
+    bbox: [i32; 4],
+    centroid: [f64; 2],
+    area_px: u64,
+}
+
+/// Runs `folio segment`.
+pub fn run(args: SegmentArgs) -> anyhow::Result<ExitCode> {
+    let store = ModelStore::in_user_cache_dir();
+    let mut segmenter = match &args.method {
+        Some(name) => Segmenter::new(SegmentMethod::from_name(name)?, &store, args.threads)?,
+        None => Segmenter::best_available(&store, args.threads),
+    };
+    let image = folio_vision::images::read_bgr(&args.image)?;
+    let fragments = segmenter
+        .segment(&image)
+        .with_context(|| args.image.display().to_string())?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
+    let mut entries = Vec::new();
+    for fragment in &fragments {
+        let file = format!("fragment-{:03}.png", fragment.index);
+        let path = args.out.join(&file);
+        let written = imgcodecs::imwrite(&path, &fragment.cutout(&image)?, &Vector::new())?;
+        anyhow::ensure!(written, "{}: cannot write the cut-out", path.display());
+        entries.push(FragmentEntry {
+            index: fragment.index,
+            file,
+            bbox: fragment.bbox,
+            centroid: fragment.centroid,
+            area_px: fragment.area_px,
+        });
+    }
+    let list = args.out.join("fragments.json");
+    std::fs::write(&list, serde_json::to_string_pretty(&entries)? + "\n")
+        .with_context(|| format!("{}: cannot write", list.display()))?;
+    tracing::info!(
+        "{}: {} fragments ({}), written to {}",
+        args.image.display(),
+        fragments.len(),
+        segmenter.method().name(),
+        args.out.display()
+    );
+    println!(
+        "{}",
+        serde_json::json!({"fragments": fragments.len(), "method": segmenter.method().name(), "list": list})
+    );
+    Ok(ExitCode::SUCCESS)
+}

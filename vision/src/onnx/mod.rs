@@ -1,0 +1,12 @@
+//! Learned models through ONNX Runtime: loading the runtime library once per process
+//! ([`runtime`]) and finding model files in the model store ([`store`]). Both are filled by
+//! `scripts/models/fetch.py`, which the README's set-up runs; nothing is downloaded at run time.
+
+pub mod runtime;
+pub mod store;
+
+pub use runtime::open_session;
+pub use store::ModelStore;
+
+/// The command that installs ONNX Runtime and the models, named in every "missing" error.
+pub const FETCH_COMMAND: &str = "scripts/models/fetch.py";

@@ -1,0 +1,388 @@
+//! Finding the fragments lying on the table in a camera image.
+//!
+//! Each method says where the bare table surely is; the rest is shared, at full resolution:
+//! 1. a model of the bare table ([`table_model`]) is fitted there, and every pixel gets a
+//!    paper score: its distance from the table's appearance, in units of the table's spread;
+//! 2. the table is every table-like pixel (within [`SegmentParams::table_sigma`]) connected to
+//!    the sure table; all else is paper. Print as dark as the table inside a fragment stays
+//!    paper, because the fragment's paper encloses it, and the table seen between fragments is
+//!    table however a network saw it;
+//! 3. a small opening takes specks of table texture off the edges, a band along each edge is
+//!    decided again by the fragment's own threshold ([`refine`]), and small holes are filled;
+//! 4. touching fragments are split ([`split`]) and each piece becomes a [`SegmentedFragment`]
+//!    ([`instances`]); pieces whose median score is too close to the table's (wood grain) are
+//!    dropped.
+//!
+//! The methods:
+//! - `u2netp` and `u2net`: REMBG's salient-object networks through ONNX Runtime ([`u2net`]).
+//!   The sure table is where the network sees no object, away from what it sees. At 320×320
+//!   for the whole frame the networks' edges are several pixels off and, on a crowded table,
+//!   they call the table between fragments foreground too, so their output is used only to
+//!   find the table, never as the mask.
+//! - `classical`: no model file needed. The sure table is a ring along the image border (the
+//!   detection area must leave some bare table around the fragments); the table model is
+//!   fitted there, then again to everything that Otsu's threshold of the first score calls
+//!   table.
+
+pub mod instances;
+pub mod refine;
+pub mod split;
+pub mod table_model;
+pub mod u2net;
+
+use crate::onnx::ModelStore;
+use crate::VisionError;
+use opencv::core::{self, Mat, Rect, Scalar, Vector, CV_8UC1};
+use opencv::imgproc;
+use opencv::prelude::*;
+use refine::{fill_small_holes, morph, otsu, refine_boundary};
+use split::SplitParams;
+use table_model::{score_to_u8, LabImage, TableModel};
+use u2net::{U2Net, U2NetModel};
+
+/// Paper score (in units of the table's spread) per 8-bit step when the score is thresholded.
+const SCORE_GAIN: f64 = 4.0;
+/// Saliency above which U²-Net's output counts as paper.
+const SALIENCY_THRESHOLD: f32 = 0.5;
+/// Saliency below which U²-Net's output is sure to be table.
+const SURE_TABLE_SALIENCY: f32 = 0.05;
+
+/// A segmentation method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SegmentMethod {
+    /// U²-Net (176 MB).
+    U2Net,
+    /// U²-NetP (4.6 MB), the default when its model is installed.
+    U2NetP,
+    /// Table model and Otsu's threshold; needs no model file.
+    Classical,
+}
+
+impl SegmentMethod {
+    /// Every method, in the order reports list them.
+    pub fn all() -> [SegmentMethod; 3] {
+        [Self::U2NetP, Self::U2Net, Self::Classical]
+    }
+
+    /// The method's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::U2Net => "u2net",
+            Self::U2NetP => "u2netp",
+            Self::Classical => "classical",
+        }
+    }
+
+    /// The method called `name`.
+    pub fn from_name(name: &str) -> Result<Self, VisionError> {
+        Self::all()
+            .into_iter()
+            .find(|method| method.name() == name)
+            .ok_or_else(|| VisionError::UnknownMethod {
+                name: name.to_string(),
+                available: Self::all().map(Self::name).join(", "),
+            })
+    }
+
+    fn network(self) -> Option<U2NetModel> {
+        match self {
+            Self::U2Net => Some(U2NetModel::Full),
+            Self::U2NetP => Some(U2NetModel::Small),
+            Self::Classical => None,
+        }
+    }
+}
+
+/// Settings of the shared full-resolution steps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentParams {
+    /// Pieces smaller than this many pixels are dropped (default 400: 2×2 cm at 10 px/cm).
+    pub min_fragment_px: i32,
+    /// Holes in a fragment's mask up to this many pixels are filled (default 300).
+    pub max_hole_px: i32,
+    /// A pixel within this many table spreads of the table model is table-like (default 3).
+    pub table_sigma: f32,
+    /// A piece whose median paper score is below this many table spreads is table texture
+    /// (wood grain, a stain on the felt), not a fragment (default 5).
+    pub paper_sigma: f32,
+    /// Radius of the opening that takes thin specks of table texture off the fragments' edges
+    /// (default 1 px).
+    pub open_px: i32,
+    /// Half-width of the band along the fragments' edges where each pixel is decided again by
+    /// the fragment's own threshold (default 2 px).
+    pub band_px: i32,
+    /// The table model is fitted at least this far from paper, beyond the shadows (default
+    /// 16 px).
+    pub shadow_margin_px: i32,
+    /// When a piece of the mask is several touching fragments.
+    pub split: SplitParams,
+    /// Width of the image-border ring where the classical method models the table
+    /// (default 24 px).
+    pub border_px: i32,
+}
+
+impl SegmentParams {
+    /// The highest 8-bit paper score that is still table-like.
+    fn table_like_score(&self) -> u8 {
+        sigma_to_score(self.table_sigma)
+    }
+}
+
+/// A distance from the table model, in table spreads, as an 8-bit paper score.
+fn sigma_to_score(sigma: f32) -> u8 {
+    (f64::from(sigma) * SCORE_GAIN).round().clamp(0.0, 255.0) as u8
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        Self {
+            min_fragment_px: 400,
+            max_hole_px: 300,
+            table_sigma: 3.0,
+            paper_sigma: 5.0,
+            open_px: 1,
+            band_px: 2,
+            shadow_margin_px: 16,
+            split: SplitParams::default(),
+            border_px: 24,
+        }
+    }
+}
+
+/// One fragment found in a camera image.
+#[derive(Debug, Clone)]
+pub struct SegmentedFragment {
+    /// 1-based number, top to bottom by centroid.
+    pub index: usize,
+    /// `[x, y, width, height]` in image pixels.
+    pub bbox: [i32; 4],
+    /// Centre of mass of the mask in image pixels.
+    pub centroid: [f64; 2],
+    /// Pixels in the mask.
+    pub area_px: u64,
+    /// `CV_8UC1` mask covering `bbox`, 255 on the fragment.
+    pub mask: Mat,
+    /// The outer contour in image pixels.
+    pub outer_contour: Vec<[i32; 2]>,
+    /// Contours of holes in the fragment, in image pixels.
+    pub inner_contours: Vec<Vec<[i32; 2]>>,
+}
+
+impl SegmentedFragment {
+    /// The fragment cut out of `image` (BGR): BGRA covering `bbox`, alpha = the mask.
+    pub fn cutout(&self, image: &Mat) -> Result<Mat, VisionError> {
+        let [x, y, w, h] = self.bbox;
+        let crop = Mat::roi(image, Rect::new(x, y, w, h))?;
+        let mut channels = Vector::<Mat>::new();
+        core::split(&crop, &mut channels)?;
+        channels.push(self.mask.try_clone()?);
+        let mut rgba = Mat::default();
+        core::merge(&channels, &mut rgba)?;
+        Ok(rgba)
+    }
+}
+
+/// A ready segmenter: the method, its loaded network if it has one, and the settings.
+pub struct Segmenter {
+    method: SegmentMethod,
+    network: Option<U2Net>,
+    params: SegmentParams,
+}
+
+impl Segmenter {
+    /// Prepares `method`, loading its network from `store` to run on `threads` threads.
+    /// Errors when the network's model or ONNX Runtime is missing, naming what to install.
+    pub fn new(method: SegmentMethod, store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
+        let network = method
+            .network()
+            .map(|model| U2Net::load(model, store, threads))
+            .transpose()?;
+        Ok(Self {
+            method,
+            network,
+            params: SegmentParams::default(),
+        })
+    }
+
+    /// U²-NetP when it can be loaded, otherwise the classical method (with a warning that says
+    /// why).
+    pub fn best_available(store: &ModelStore, threads: usize) -> Self {
+        Self::new(SegmentMethod::U2NetP, store, threads).unwrap_or_else(|e| {
+            tracing::warn!("U²-NetP unavailable ({e}); segmenting with the classical method");
+            Self {
+                method: SegmentMethod::Classical,
+                network: None,
+                params: SegmentParams::default(),
+            }
+        })
+    }
+
+    /// The same segmenter with other settings.
+    pub fn with_params(mut self, params: SegmentParams) -> Self {
+        self.params = params;
+        self
+    }
+
+    /// The method in use.
+    pub fn method(&self) -> SegmentMethod {
+        self.method
+    }
+
+    /// The fragments in `image` (BGR `CV_8UC3`).
+    pub fn segment(&mut self, image: &Mat) -> Result<Vec<SegmentedFragment>, VisionError> {
+        let lab = LabImage::from_bgr(image)?;
+        let evidence = match self.network.as_mut() {
+            Some(network) => network_evidence(&lab, &network.foreground(image)?, &self.params)?,
+            None => classical_evidence(&lab, &self.params)?,
+        };
+        let paper = paper_off_the_table(&evidence.score, self.params.table_like_score(), &evidence.sure_table)?;
+        let paper = morph(&paper, imgproc::MORPH_OPEN, self.params.open_px)?;
+        let paper = refine_boundary(&paper, &evidence.score, self.params.band_px)?;
+        let paper = fill_small_holes(&paper, self.params.max_hole_px)?;
+        let least_median = sigma_to_score(self.params.paper_sigma);
+        let mut fragments = Vec::new();
+        for fragment in instances::fragments_of(image, &paper, self.params.split, self.params.min_fragment_px)? {
+            if median_score(&fragment, &evidence.score)? >= least_median {
+                fragments.push(fragment);
+            }
+        }
+        for (k, fragment) in fragments.iter_mut().enumerate() {
+            fragment.index = k + 1;
+        }
+        Ok(fragments)
+    }
+}
+
+/// The median paper score over a fragment's mask.
+fn median_score(fragment: &SegmentedFragment, score: &Mat) -> Result<u8, VisionError> {
+    let [x0, y0, w, h] = fragment.bbox;
+    let mut histogram = [0u64; 256];
+    let mask = fragment.mask.data_bytes()?;
+    let score_px = score.data_bytes()?;
+    let width = score.cols() as usize;
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            if mask[y * w as usize + x] != 0 {
+                histogram[score_px[(y0 as usize + y) * width + x0 as usize + x] as usize] += 1;
+            }
+        }
+    }
+    let half = fragment.area_px.div_ceil(2);
+    let mut seen = 0;
+    for (value, &count) in histogram.iter().enumerate() {
+        seen += count;
+        if seen >= half {
+            return Ok(value as u8);
+        }
+    }
+    Ok(255)
+}
+
+/// What a method knows about the frame before the shared steps.
+struct Evidence {
+    /// Paper score, `CV_8UC1`.
+    score: Mat,
+    /// Pixels that are surely bare table, `CV_8UC1` 0/255.
+    sure_table: Mat,
+}
+
+/// Paper is what is not table, and table is every table-like pixel (score at most
+/// `threshold`) that is connected (4-neighbour) to a pixel of `sure_table`. Print as dark as
+/// the table inside a fragment is paper, since the fragment's paper encloses it; the table seen
+/// between fragments, where a network may have called it foreground, is table.
+fn paper_off_the_table(score: &Mat, threshold: u8, sure_table: &Mat) -> Result<Mat, VisionError> {
+    let score_px = score.data_bytes()?;
+    let (width, height) = (score.cols() as usize, score.rows() as usize);
+    let table_like = mask_where(width, height, |i| score_px[i] <= threshold)?;
+    let mut labels = Mat::default();
+    let count = imgproc::connected_components(&table_like, &mut labels, 4, core::CV_32S)?;
+    let label_px = labels.data_typed::<i32>()?;
+    let mut is_table = vec![false; count.max(1) as usize];
+    for (&label, &sure) in label_px.iter().zip(sure_table.data_bytes()?) {
+        if sure != 0 && label > 0 {
+            is_table[label as usize] = true;
+        }
+    }
+    mask_where(width, height, |i| !is_table[label_px[i] as usize])
+}
+
+/// `mask` dilated by a square of half-side `radius_px` (separable, so cheap for the wide
+/// shadow margin).
+fn grow_square(mask: &Mat, radius_px: i32) -> Result<Mat, VisionError> {
+    let side = 2 * radius_px.max(0) + 1;
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_RECT,
+        core::Size::new(side, side),
+        core::Point::new(-1, -1),
+    )?;
+    let mut grown = Mat::default();
+    imgproc::dilate(
+        mask,
+        &mut grown,
+        &kernel,
+        core::Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    Ok(grown)
+}
+
+/// A mask from a predicate on pixel indices.
+fn mask_where(width: usize, height: usize, paper: impl Fn(usize) -> bool) -> Result<Mat, VisionError> {
+    let mut mask = Mat::new_rows_cols_with_default(height as i32, width as i32, CV_8UC1, Scalar::all(0.0))?;
+    for (i, pixel) in mask.data_bytes_mut()?.iter_mut().enumerate() {
+        *pixel = if paper(i) { 255 } else { 0 };
+    }
+    Ok(mask)
+}
+
+/// A network's evidence: the sure table is where the network is sure there is no paper (and
+/// not within the shadow margin of its paper); the table model is fitted there.
+fn network_evidence(lab: &LabImage, saliency: &Mat, params: &SegmentParams) -> Result<Evidence, VisionError> {
+    let (width, height) = (lab.width(), lab.height());
+    let saliency_px = saliency.data_typed::<f32>()?;
+    let coarse = mask_where(width, height, |i| saliency_px[i] > SALIENCY_THRESHOLD)?;
+    let near_paper = grow_square(&coarse, params.shadow_margin_px)?;
+    let near_px = near_paper.data_bytes()?;
+    let sure_table = mask_where(width, height, |i| {
+        saliency_px[i] < SURE_TABLE_SALIENCY && near_px[i] == 0
+    })?;
+    let sure_px = sure_table.data_bytes()?;
+    let model = TableModel::fit(lab, |x, y| sure_px[y * width + x] != 0)?;
+    Ok(Evidence {
+        score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
+        sure_table,
+    })
+}
+
+/// The classical evidence: the table model is fitted to the border ring, then again to all the
+/// table that the first fit finds (everything beyond the shadow margin of what Otsu's threshold
+/// calls paper); the ring is the sure table.
+fn classical_evidence(lab: &LabImage, params: &SegmentParams) -> Result<Evidence, VisionError> {
+    let (width, height) = (lab.width(), lab.height());
+    let ring = params.border_px.max(1) as usize;
+    if width <= 2 * ring || height <= 2 * ring {
+        return Err(VisionError::Segment {
+            problem: format!("the image ({width}x{height} px) is too small for a {ring} px border of bare table"),
+        });
+    }
+    let in_ring = |x: usize, y: usize| x < ring || y < ring || x >= width - ring || y >= height - ring;
+    let first = score_to_u8(&TableModel::fit(lab, in_ring)?.paper_score(lab)?, SCORE_GAIN)?;
+    // The ring's lightness surface is extrapolated over the middle of the table, so the first
+    // pass only takes what Otsu's threshold calls paper.
+    let mut histogram = [0u64; 256];
+    for &value in first.data_bytes()? {
+        histogram[value as usize] += 1;
+    }
+    let threshold = otsu(&histogram).map_or(128, |(t, _)| t);
+    let first_px = first.data_bytes()?;
+    let paper = mask_where(width, height, |i| first_px[i] > threshold)?;
+    let near_paper = grow_square(&paper, params.shadow_margin_px)?;
+    let near_px = near_paper.data_bytes()?;
+    let model = TableModel::fit(lab, |x, y| near_px[y * width + x] == 0)?;
+    Ok(Evidence {
+        score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
+        sure_table: mask_where(width, height, |i| in_ring(i % width, i / width))?,
+    })
+}
