@@ -386,3 +386,36 @@ fn classical_evidence(lab: &LabImage, params: &SegmentParams) -> Result<Evidence
         sure_table: mask_where(width, height, |i| in_ring(i % width, i / width))?,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_network_without_its_model_is_refused_with_the_fetch_command() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let store = ModelStore::at(dir.path().to_path_buf());
+        let message = Segmenter::new(SegmentMethod::U2Net, &store, 1)
+            .err()
+            .expect("no model")
+            .to_string();
+        assert!(
+            message.contains("u2net.onnx") && message.contains("scripts/models/fetch.py"),
+            "{message}"
+        );
+        let fallback = Segmenter::best_available(&store, 1);
+        assert_eq!(fallback.method(), SegmentMethod::Classical);
+        assert!(SegmentMethod::from_name("grabcut").is_err());
+    }
+
+    #[test]
+    fn an_image_without_bare_table_around_it_is_refused() {
+        let mut segmenter =
+            Segmenter::new(SegmentMethod::Classical, &ModelStore::at("unused".into()), 1).expect("classical");
+        let tiny = Mat::new_rows_cols_with_default(30, 30, core::CV_8UC3, Scalar::all(90.0)).expect("mat");
+        let message = segmenter.segment(&tiny).err().expect("too small").to_string();
+        assert!(message.contains("too small"), "{message}");
+        let gray = Mat::new_rows_cols_with_default(300, 300, CV_8UC1, Scalar::all(90.0)).expect("mat");
+        assert!(segmenter.segment(&gray).is_err());
+    }
+}
