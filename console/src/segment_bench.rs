@@ -5,7 +5,6 @@
 
 use anyhow::Context;
 use clap::Args;
-use folio_eval::documents::{discover_documents, load_page};
 use folio_eval::segmentation::{run_segmentation_bench, MethodResult, SegmentationBenchConfig};
 use folio_eval::table_scene::{render_scene, ScenePages, SceneParams};
 use folio_vision::onnx::ModelStore;
@@ -49,12 +48,7 @@ pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
         .map(|name| SegmentMethod::from_name(name))
         .collect::<Result<Vec<_>, _>>()?;
     let params = SceneParams::default();
-    let page_px = (29.7 * params.px_per_cm).round() as i32;
-    let pages = discover_documents(&args.references)?
-        .iter()
-        .map(|document| load_page(document, page_px))
-        .collect::<Result<Vec<_>, _>>()?;
-    let pages = ScenePages::new(pages)?;
+    let pages = ScenePages::from_references(&args.references, params.px_per_cm)?;
     let progress = ProgressBar::new(args.scenes);
     progress.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} scenes, eta {eta}")

@@ -3,15 +3,9 @@
 //! the model predicts; the report folder has its three files; bad settings are refused.
 
 use serde_json::Value;
-use std::process::{Command, Output};
 
-fn folio(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_folio"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run folio")
-}
+mod common;
+use common::folio;
 
 #[test]
 fn a_short_run_places_within_bounds_and_writes_the_report() {

@@ -3,22 +3,15 @@
 //! default method is U²-NetP when its model is installed; a corrupt image is refused naming the
 //! file; `folio bench segment` writes its report.
 
-use folio_eval::documents::{discover_documents, load_page};
 use folio_eval::table_scene::{render_scene, ScenePages, SceneParams};
 use opencv::core::Vector;
 use opencv::imgcodecs;
 use opencv::prelude::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn folio(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_folio"))
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .expect("run folio")
-}
+mod common;
+use common::folio;
 
 fn references() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/references")
@@ -27,13 +20,8 @@ fn references() -> PathBuf {
 /// Writes scene 2026 to `dir/scene.png` and returns the path and its fragment count.
 fn write_scene(dir: &Path) -> (PathBuf, usize) {
     let params = SceneParams::default();
-    let page_px = (29.7 * params.px_per_cm).round() as i32;
-    let pages = discover_documents(&references())
-        .unwrap()
-        .iter()
-        .map(|document| load_page(document, page_px).unwrap())
-        .collect();
-    let scene = render_scene(&ScenePages::new(pages).unwrap(), 2026, &params).unwrap();
+    let pages = ScenePages::from_references(&references(), params.px_per_cm).unwrap();
+    let scene = render_scene(&pages, 2026, &params).unwrap();
     let path = dir.join("scene.png");
     assert!(imgcodecs::imwrite(&path, &scene.image, &Vector::new()).unwrap());
     (path, scene.fragment_count)
@@ -68,7 +56,7 @@ fn segment_writes_a_cut_out_per_fragment_and_the_list() {
                 .map(|v| v.as_i64().unwrap() as i32)
                 .collect();
             let cutout =
-                imgcodecs::imread(&out.join(entry["file"].as_str().unwrap()), imgcodecs::IMREAD_UNCHANGED).unwrap();
+                imgcodecs::imread(out.join(entry["file"].as_str().unwrap()), imgcodecs::IMREAD_UNCHANGED).unwrap();
             assert_eq!((cutout.channels(), cutout.cols(), cutout.rows()), (4, bbox[2], bbox[3]));
             let opaque = (0..cutout.rows())
                 .flat_map(|y| (0..cutout.cols()).map(move |x| (x, y)))

@@ -8,6 +8,7 @@
 //! gap of 2–6 px is left, the rest lie apart. Each casts a soft shadow away from the light.
 //! The view is then blurred a little (optics) and gets sensor noise.
 
+use crate::documents::{discover_documents, load_page};
 use crate::noise::fractal_noise;
 use crate::tear::{cut_fragments, TearParams};
 use crate::EvalError;
@@ -17,6 +18,7 @@ use opencv::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use std::path::Path;
 
 /// Settings of the scene generator.
 #[derive(Debug, Clone, PartialEq)]
@@ -81,7 +83,18 @@ pub struct ScenePages {
 }
 
 impl ScenePages {
-    /// Pages whose longer side is 29.7 cm (A4) at `px_per_cm`, loaded from BGR images.
+    /// Every reference page under `dir` (see [`crate::documents`]), its longer side made 29.7 cm
+    /// (A4) at the camera's `px_per_cm`.
+    pub fn from_references(dir: &Path, px_per_cm: f64) -> Result<Self, EvalError> {
+        let page_px = (29.7 * px_per_cm).round() as i32;
+        let pages = discover_documents(dir)?
+            .iter()
+            .map(|document| load_page(document, page_px))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::new(pages)
+    }
+
+    /// The given BGR pages, already at the camera's scale.
     pub fn new(pages: Vec<Mat>) -> Result<Self, EvalError> {
         if pages.is_empty() {
             return Err(EvalError::Config("a table scene needs at least one page".into()));

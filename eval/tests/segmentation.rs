@@ -3,7 +3,6 @@
 //! benchmark says, and the classical method and U²-NetP (through the real ONNX Runtime, with
 //! the model that `scripts/models/fetch.py` installs) find every fragment of a scene.
 
-use folio_eval::documents::{discover_documents, load_page};
 use folio_eval::segmentation::score_scene;
 use folio_eval::table_scene::{render_scene, ScenePages, SceneParams, TableScene};
 use folio_vision::onnx::ModelStore;
@@ -14,13 +13,7 @@ use std::path::Path;
 
 fn pages(params: &SceneParams) -> ScenePages {
     let references = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/references");
-    let page_px = (29.7 * params.px_per_cm).round() as i32;
-    let pages = discover_documents(&references)
-        .expect("references")
-        .iter()
-        .map(|document| load_page(document, page_px).expect("page"))
-        .collect();
-    ScenePages::new(pages).expect("pages")
+    ScenePages::from_references(&references, params.px_per_cm).expect("pages")
 }
 
 /// For each fragment label, whether some other fragment comes within `reach_px` of it.

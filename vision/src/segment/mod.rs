@@ -413,7 +413,7 @@ mod tests {
         let mut segmenter =
             Segmenter::new(SegmentMethod::Classical, &ModelStore::at("unused".into()), 1).expect("classical");
         let tiny = Mat::new_rows_cols_with_default(30, 30, core::CV_8UC3, Scalar::all(90.0)).expect("mat");
-        let message = segmenter.segment(&tiny).err().expect("too small").to_string();
+        let message = segmenter.segment(&tiny).expect_err("too small").to_string();
         assert!(message.contains("too small"), "{message}");
         let gray = Mat::new_rows_cols_with_default(300, 300, CV_8UC1, Scalar::all(90.0)).expect("mat");
         assert!(segmenter.segment(&gray).is_err());
