@@ -8,6 +8,7 @@ pub mod dense;
 pub mod error;
 pub mod features;
 pub mod images;
+pub mod learned;
 pub mod matcher;
 pub mod matching;
 pub mod methods;

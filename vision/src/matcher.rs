@@ -2,7 +2,7 @@
 //! name, so that `folio locate --method NAME` and a benchmark row are the same thing.
 
 use crate::cache::FeatureCache;
-use crate::methods::{robust_sift::RobustSift, sift_nn::SiftNearestNeighbour};
+use crate::methods::{robust_sift::RobustSift, sift_nn::SiftNearestNeighbour, xfeat_mnn::XFeatMnn};
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::MatTraitConst;
@@ -57,6 +57,7 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(RobustSift::fast()),
         Box::new(RobustSift::thorough()),
         Box::new(RobustSift::cascade()),
+        Box::new(XFeatMnn::default()),
     ]
 }
 

@@ -2,3 +2,4 @@
 
 pub mod robust_sift;
 pub mod sift_nn;
+pub mod xfeat_mnn;
