@@ -122,6 +122,11 @@ fn run_matchers(args: BenchArgs) -> anyhow::Result<ExitCode> {
     );
     let run = run_bench(&config, &cache, &|_| progress.inc(1))?;
     progress.finish_and_clear();
+    // The report covers the methods that ran and lists the missing ones apart.
+    let config = BenchConfig {
+        methods: run.methods.iter().map(|m| m.name.clone()).collect(),
+        ..config
+    };
     let summary = write_report(&config, &run, &args.out)?;
 
     let mut samples = Vec::new();

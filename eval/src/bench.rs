@@ -98,8 +98,12 @@ pub struct MethodInfo {
 /// Everything a run produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BenchRun {
-    /// The methods.
+    /// The methods that ran.
     pub methods: Vec<MethodInfo>,
+    /// Methods that were asked for but cannot run here, and why (a model that is not
+    /// installed, say).
+    #[serde(default)]
+    pub missing: Vec<(String, String)>,
     /// Every trial.
     pub trials: Vec<Trial>,
     /// Wall-clock seconds of the whole run.
@@ -136,18 +140,32 @@ pub fn damage_seed(document_seed: u64, index: usize, level: DamageLevel) -> u64 
 }
 
 /// Runs the benchmark with the methods named in `config`; `on_trial` is called after every
-/// trial (from worker threads).
+/// trial (from worker threads). A method that cannot run here (see [`Matcher::missing`]) is
+/// left out of the run and listed in [`BenchRun::missing`] with the reason; the report says so.
 pub fn run_bench(
     config: &BenchConfig,
     cache: &FeatureCache,
     on_trial: &(dyn Fn(&Trial) + Sync),
 ) -> Result<BenchRun, EvalError> {
-    let matchers: Vec<Box<dyn Matcher>> = config
-        .methods
-        .iter()
-        .map(|m| method_by_name(m))
-        .collect::<Result<_, _>>()?;
-    run_bench_with(config, &matchers, cache, on_trial)
+    let mut matchers: Vec<Box<dyn Matcher>> = Vec::new();
+    let mut missing = Vec::new();
+    for name in &config.methods {
+        let matcher = method_by_name(name)?;
+        match matcher.missing() {
+            Some(reason) => {
+                tracing::warn!("{name} is missing: {reason}");
+                missing.push((name.clone(), reason));
+            }
+            None => matchers.push(matcher),
+        }
+    }
+    let runnable = BenchConfig {
+        methods: matchers.iter().map(|m| m.name().to_string()).collect(),
+        ..config.clone()
+    };
+    let mut run = run_bench_with(&runnable, &matchers, cache, on_trial)?;
+    run.missing = missing;
+    Ok(run)
 }
 
 /// Runs the benchmark with the given method objects (for settings that have no name yet);
@@ -174,6 +192,7 @@ pub fn run_bench_with(
         .collect::<Result<_, _>>()?;
     Ok(BenchRun {
         methods,
+        missing: Vec::new(),
         trials: per_document.into_iter().flatten().collect(),
         seconds: started.elapsed().as_secs_f64(),
     })

@@ -94,6 +94,8 @@ pub struct Summary {
     pub comparison: Vec<ComparisonCell>,
     /// Per method: median and mean milliseconds per fragment.
     pub timing_ms: BTreeMap<String, (f64, f64)>,
+    /// Methods asked for that could not run, and why.
+    pub missing: BTreeMap<String, String>,
     /// Wall-clock seconds of the run.
     pub seconds: f64,
 }
@@ -199,6 +201,7 @@ pub fn summarise(config: &BenchConfig, run: &BenchRun) -> Summary {
         best_method,
         comparison,
         timing_ms,
+        missing: run.missing.iter().cloned().collect(),
         seconds: run.seconds,
     }
 }
@@ -411,6 +414,9 @@ pub fn markdown_report(
     for method in &run.methods {
         let _ = writeln!(out, "- `{}`: {}", method.name, method.summary);
     }
+    for (name, reason) in &run.missing {
+        let _ = writeln!(out, "- `{name}`: **missing, not run**: {reason}");
+    }
     let _ = writeln!(out, "\nPlots: `mae-rotation.svg`, `mae-scale.svg` (mean corner MAE per level, capped at {MAE_PLOT_CAP_PX} px, not found counted as the cap), `failure-rotation.svg`, `failure-scale.svg` (failure rate per condition). Contact sheet of the damage: `contact-sheet.png`. Every trial: `results.json`.");
     out
 }
@@ -620,6 +626,7 @@ mod tests {
             .collect();
         let run = BenchRun {
             methods,
+            missing: Vec::new(),
             trials,
             seconds: 1.0,
         };

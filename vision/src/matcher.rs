@@ -20,6 +20,12 @@ pub trait Matcher: Send + Sync {
     fn settings(&self) -> serde_json::Value;
     /// Computes (or loads from `cache`) the template's features and indexes them.
     fn index_template(&self, template: &Template, cache: &FeatureCache) -> Result<Box<dyn TemplateIndex>, VisionError>;
+
+    /// Why the method cannot run here (its model or ONNX Runtime is not installed), or `None`
+    /// when it can. A benchmark reports such a method as missing instead of running it.
+    fn missing(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A template prepared by one method, answering fragment after fragment.

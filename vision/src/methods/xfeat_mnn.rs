@@ -11,7 +11,7 @@
 use crate::cache::FeatureCache;
 use crate::features::resize_by;
 use crate::learned::mutual_nn::mutual_nearest;
-use crate::learned::xfeat::{Keypoints, XFeat, DESCRIPTOR_DIM};
+use crate::learned::xfeat::{Keypoints, XFeat, DESCRIPTOR_DIM, MODEL_FILE};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::onnx::ModelStore;
 use crate::pose_fit::{fit_hypotheses, RansacParams};
@@ -85,6 +85,21 @@ impl Matcher for XFeatMnn {
 
     fn settings(&self) -> serde_json::Value {
         serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn missing(&self) -> Option<String> {
+        let runtime = crate::onnx::runtime::runtime_library_path();
+        if !runtime.as_ref().is_some_and(|path| path.is_file()) {
+            return Some(format!(
+                "ONNX Runtime library {} not found; run {}",
+                runtime.map_or_else(|| "(no cache directory)".into(), |p| p.display().to_string()),
+                crate::onnx::FETCH_COMMAND
+            ));
+        }
+        ModelStore::in_user_cache_dir()
+            .model_path(MODEL_FILE)
+            .err()
+            .map(|e| e.to_string())
     }
 
     fn index_template(
