@@ -4,9 +4,9 @@
 //! XFeat is neither rotation- nor scale-invariant, so both are searched: the template's
 //! features are computed once at full, half and quarter size and pooled (points mapped back to
 //! full-size template pixels), which covers fragments down to a quarter of the template's
-//! scale; the fragment is tried turned by 0, 90, 180 and 270 degrees (nearer angles are within
-//! XFeat's tolerance), enlarged first when it is small, and the best-verified pose wins. A pose
-//! that verifies well enough ends the search early.
+//! scale; the fragment is tried turned by 0, 90, 180 and 270 degrees, then by the diagonals
+//! (XFeat tolerates about 20 degrees), enlarged first when it is small, and the best-verified
+//! pose wins. A pose that verifies well enough ends the search early.
 
 use crate::cache::FeatureCache;
 use crate::features::resize_by;
@@ -43,6 +43,10 @@ pub struct XFeatMnn {
     pub min_similarity: f32,
     /// Fit of fragment pixels to template pixels.
     pub ransac: RansacParams,
+    /// Turns of the fragment tried, in order, degrees; the search stops at the first that
+    /// verifies well enough. The right angles come first; the diagonals catch fragments turned
+    /// too far from all four for XFeat.
+    pub turns_deg: Vec<f64>,
     /// Hypotheses per turn of the fragment.
     pub max_hypotheses: usize,
     /// A pose verified at least this well ends the search.
@@ -66,6 +70,7 @@ impl Default for XFeatMnn {
                 threshold_px: 6.0,
                 ..RansacParams::default()
             },
+            turns_deg: vec![0.0, 90.0, 180.0, 270.0, 45.0, 135.0, 225.0, 315.0],
             max_hypotheses: 2,
             good_enough: 0.3,
             min_verification: 0.08,
@@ -80,7 +85,7 @@ impl Matcher for XFeatMnn {
     }
 
     fn summary(&self) -> &'static str {
-        "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at 4 turns, verified"
+        "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified"
     }
 
     fn settings(&self) -> serde_json::Value {
@@ -177,8 +182,8 @@ impl TemplateIndex for XFeatIndex {
             (image.cols(), image.rows()),
         );
         let mut best: Option<Located> = None;
-        for quarter in 0..4 {
-            let angle = f64::from(quarter) * std::f64::consts::FRAC_PI_2;
+        for &degrees in &self.method.turns_deg {
+            let angle = degrees.to_radians();
             let (turned_t_enlarged, (w, h)) = Similarity2::rotation_to_fit(angle, image.cols(), image.rows());
             let turned_image = warp(&image, &turned_t_enlarged, (w, h), imgproc::INTER_LINEAR)?;
             let turned_mask = warp(&mask, &turned_t_enlarged, (w, h), imgproc::INTER_NEAREST)?;
