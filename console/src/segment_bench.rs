@@ -35,6 +35,10 @@ pub struct SegmentBenchArgs {
     /// CPU threads for the networks.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Bare table the scenes leave along the image border, pixels (0: fragments may lie at
+    /// the edge of the view).
+    #[arg(long, default_value_t = SceneParams::default().margin_px)]
+    margin_px: i32,
     /// Report folder.
     #[arg(long, default_value = "bench-report")]
     out: PathBuf,
@@ -47,7 +51,10 @@ pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|name| SegmentMethod::from_name(name))
         .collect::<Result<Vec<_>, _>>()?;
-    let params = SceneParams::default();
+    let params = SceneParams {
+        margin_px: args.margin_px.max(0),
+        ..SceneParams::default()
+    };
     let pages = ScenePages::from_references(&args.references, params.px_per_cm)?;
     let progress = ProgressBar::new(args.scenes);
     progress.set_style(
@@ -151,10 +158,11 @@ fn summary_of(result: &MethodResult) -> serde_json::Value {
 
 fn markdown(results: &[MethodResult], args: &SegmentBenchArgs) -> String {
     let mut text = format!(
-        "# Segmentation on synthetic table scenes\n\n`folio bench segment --scenes {} --seed {}`: {} scenes of 1920×1080 px, \
+        "# Segmentation on synthetic table scenes\n\n`folio bench segment --scenes {} --seed {} --margin-px {}`: {} scenes of 1920×1080 px, \
          5–20 fragments each.\n\n| method | mean IoU | found | extra | scenes with every fragment and nothing else | median ms per frame |\n|---|---|---|---|---|---|\n",
         args.scenes,
         args.seed,
+        args.margin_px,
         args.scenes
     );
     for result in results {
