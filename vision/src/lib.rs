@@ -12,6 +12,7 @@ pub mod learned;
 pub mod matcher;
 pub mod matching;
 pub mod methods;
+pub mod morphology;
 pub mod onnx;
 pub mod pose_fit;
 pub mod segment;

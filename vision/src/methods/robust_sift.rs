@@ -17,11 +17,12 @@ use crate::dense::{DenseSearchParams, ScaleLadder};
 use crate::features::{extract_sift, resize_by, Features, SiftParams};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::matching::{all_neighbours, ratio_test, Correspondence, DescriptorIndex, NeighbourSearch};
+use crate::morphology::morph;
 use crate::pose_fit::{fit_hypotheses, RansacParams};
 use crate::verify::VerificationPyramid;
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
-use opencv::core::{self, Mat, Point2f, Scalar};
+use opencv::core::{self, Mat, Point2f};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
@@ -260,7 +261,7 @@ impl TemplateIndex for RobustSiftIndex {
     }
 
     fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {
-        let verify_mask = erode(&fragment.mask, 2)?;
+        let verify_mask = morph(&fragment.mask, imgproc::MORPH_ERODE, 2)?;
         let mut best: Option<Located> = None;
         for stage in self.method.stages.clone() {
             keep_better(&mut best, self.run_stage(&stage, fragment, &verify_mask)?);
@@ -454,21 +455,4 @@ fn select(features: &Features, rows: &[usize]) -> Result<Features, VisionError> 
         keypoints: rows.iter().map(|&r| features.keypoints[r]).collect(),
         descriptors,
     })
-}
-
-/// The mask shrunk by `pixels` on every side.
-fn erode(mask: &Mat, pixels: i32) -> Result<Mat, VisionError> {
-    let kernel =
-        imgproc::get_structuring_element_def(imgproc::MORPH_ELLIPSE, core::Size::new(2 * pixels + 1, 2 * pixels + 1))?;
-    let mut eroded = Mat::default();
-    imgproc::erode(
-        mask,
-        &mut eroded,
-        &kernel,
-        core::Point::new(-1, -1),
-        1,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
-    Ok(eroded)
 }

@@ -30,12 +30,13 @@ pub mod split;
 pub mod table_model;
 pub mod u2net;
 
+use crate::morphology::{grow_square, morph};
 use crate::onnx::ModelStore;
 use crate::VisionError;
 use opencv::core::{self, Mat, Rect, Scalar, Vector, CV_8UC1};
 use opencv::imgproc;
 use opencv::prelude::*;
-use refine::{fill_small_holes, morph, otsu, refine_boundary};
+use refine::{fill_small_holes, otsu, refine_boundary};
 use split::SplitParams;
 use table_model::{score_to_u8, LabImage, TableModel};
 use u2net::{U2Net, U2NetModel};
@@ -304,28 +305,6 @@ fn paper_off_the_table(score: &Mat, threshold: u8, sure_table: &Mat) -> Result<M
         }
     }
     mask_where(width, height, |i| !is_table[label_px[i] as usize])
-}
-
-/// `mask` dilated by a square of half-side `radius_px` (separable, so cheap for the wide
-/// shadow margin).
-fn grow_square(mask: &Mat, radius_px: i32) -> Result<Mat, VisionError> {
-    let side = 2 * radius_px.max(0) + 1;
-    let kernel = imgproc::get_structuring_element(
-        imgproc::MORPH_RECT,
-        core::Size::new(side, side),
-        core::Point::new(-1, -1),
-    )?;
-    let mut grown = Mat::default();
-    imgproc::dilate(
-        mask,
-        &mut grown,
-        &kernel,
-        core::Point::new(-1, -1),
-        1,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
-    Ok(grown)
 }
 
 /// A mask from a predicate on pixel indices.

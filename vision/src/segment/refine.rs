@@ -1,5 +1,5 @@
-//! Masks at full resolution: refining a coarse mask's boundary from the paper score, and the
-//! morphology helpers the segmentation steps share.
+//! Masks at full resolution: refining a mask's boundary from the paper score, Otsu's
+//! threshold, and filling small holes.
 //!
 //! A coarse mask (U²-Net's output is computed at 320×320, so its edge is several pixels off at
 //! 1080p) is trusted away from its boundary. In a band of `band_px` on either side of the
@@ -7,8 +7,9 @@
 //! method over that fragment's own band: the band holds about as much table as paper, which is
 //! where Otsu's method works best, and each fragment gets the threshold its paper needs.
 
+use crate::morphology::morph;
 use crate::VisionError;
-use opencv::core::{self, Mat, Point, Scalar, Size, CV_8UC1};
+use opencv::core::{self, Mat, Scalar, CV_8UC1};
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -16,32 +17,6 @@ use opencv::prelude::*;
 /// fragment's own threshold to be trusted; a band without that contrast uses the threshold of
 /// all bands together.
 const MIN_CLASS_SEPARATION: f64 = 12.0;
-
-/// An elliptic structuring element of radius `radius_px`.
-pub fn disc(radius_px: i32) -> Result<Mat, VisionError> {
-    let side = 2 * radius_px.max(0) + 1;
-    Ok(imgproc::get_structuring_element(
-        imgproc::MORPH_ELLIPSE,
-        Size::new(side, side),
-        Point::new(-1, -1),
-    )?)
-}
-
-/// `mask` eroded (`MORPH_ERODE`) or dilated (`MORPH_DILATE`) by a disc.
-pub fn morph(mask: &Mat, operation: i32, radius_px: i32) -> Result<Mat, VisionError> {
-    let mut out = Mat::default();
-    imgproc::morphology_ex(
-        mask,
-        &mut out,
-        operation,
-        &disc(radius_px)?,
-        Point::new(-1, -1),
-        1,
-        core::BORDER_CONSTANT,
-        Scalar::all(0.0),
-    )?;
-    Ok(out)
-}
 
 /// The threshold that best splits a 256-bin histogram into two classes (Otsu), and the
 /// distance between the two class means; `None` for an empty histogram.
