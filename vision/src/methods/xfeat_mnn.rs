@@ -93,18 +93,12 @@ impl Matcher for XFeatMnn {
     }
 
     fn missing(&self) -> Option<String> {
-        let runtime = crate::onnx::runtime::runtime_library_path();
-        if !runtime.as_ref().is_some_and(|path| path.is_file()) {
-            return Some(format!(
-                "ONNX Runtime library {} not found; run {}",
-                runtime.map_or_else(|| "(no cache directory)".into(), |p| p.display().to_string()),
-                crate::onnx::FETCH_COMMAND
-            ));
-        }
-        ModelStore::in_user_cache_dir()
-            .model_path(MODEL_FILE)
-            .err()
-            .map(|e| e.to_string())
+        crate::onnx::runtime::installed_runtime_library().err().or_else(|| {
+            ModelStore::in_user_cache_dir()
+                .model_path(MODEL_FILE)
+                .err()
+                .map(|e| e.to_string())
+        })
     }
 
     fn index_template(

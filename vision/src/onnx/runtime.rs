@@ -29,7 +29,9 @@ pub fn runtime_library_path() -> Option<PathBuf> {
     })
 }
 
-fn load_environment() -> Result<Environment, String> {
+/// The ONNX Runtime library file, or why there is none where it is looked for, with the
+/// command that installs it.
+pub fn installed_runtime_library() -> Result<PathBuf, String> {
     let path = runtime_library_path().ok_or_else(|| {
         format!("no cache directory to find ONNX Runtime in; set ORT_DYLIB_PATH or run {FETCH_COMMAND}")
     })?;
@@ -39,6 +41,11 @@ fn load_environment() -> Result<Environment, String> {
             path.display()
         ));
     }
+    Ok(path)
+}
+
+fn load_environment() -> Result<Environment, String> {
+    let path = installed_runtime_library()?;
     let builder = ort::init_from(&path).map_err(|e| format!("{}: cannot load ONNX Runtime: {e}", path.display()))?;
     builder
         .with_name("folio")
