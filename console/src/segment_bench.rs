@@ -5,10 +5,10 @@
 
 use anyhow::Context;
 use clap::Args;
-use folio_eval::segmentation::{run_segmentation_bench, MethodResult, SegmentationBenchConfig};
-use folio_eval::table_scene::{render_scene, ScenePages, SceneParams};
+use folio_eval::segmentation::{run_segmentation_bench, MethodPrediction, MethodResult, SegmentationBenchConfig};
+use folio_eval::table_scene::{ScenePages, SceneParams};
 use folio_vision::onnx::ModelStore;
-use folio_vision::segment::{SegmentMethod, Segmenter};
+use folio_vision::segment::{SegmentMethod, SegmentedFragment};
 use indicatif::{ProgressBar, ProgressStyle};
 use opencv::core::{Mat, Point, Scalar, Vector};
 use opencv::prelude::*;
@@ -66,10 +66,18 @@ pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
         methods,
         scenes: args.scenes,
         first_seed: args.seed,
-        scene: params.clone(),
+        scene: params,
         threads: args.threads,
     };
-    let results = run_segmentation_bench(&pages, &config, &store, || progress.inc(1))?;
+    // The first scene and what each method found in it, for the pictures.
+    let mut sample: Option<(Mat, Vec<MethodPrediction>)> = None;
+    let results = run_segmentation_bench(&pages, &config, &store, |outcome| {
+        progress.inc(1);
+        if sample.is_none() {
+            sample = Some((outcome.scene.image.try_clone()?, outcome.predictions.to_vec()));
+        }
+        Ok(())
+    })?;
     progress.finish_and_clear();
 
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the folder", args.out.display()))?;
@@ -79,17 +87,17 @@ pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
     let markdown_path = args.out.join("segmentation.md");
     std::fs::write(&markdown_path, markdown(&results, &args))
         .with_context(|| format!("{}: cannot write", markdown_path.display()))?;
-    let sample = render_scene(&pages, args.seed, &params)?;
-    let sample_path = args.out.join("segmentation-scene.png");
-    anyhow::ensure!(
-        imgcodecs::imwrite(&sample_path, &sample.image, &Vector::new())?,
-        "{}: cannot write",
-        sample_path.display()
-    );
-    for result in results.iter().filter(|result| result.missing.is_none()) {
-        let method = SegmentMethod::from_name(&result.method)?;
-        let overlay_path = args.out.join(format!("segmentation-{}.png", result.method));
-        write_overlay(&sample.image, method, &store, args.threads, &overlay_path)?;
+    if let Some((image, predictions)) = &sample {
+        let sample_path = args.out.join("segmentation-scene.png");
+        anyhow::ensure!(
+            imgcodecs::imwrite(&sample_path, image, &Vector::new())?,
+            "{}: cannot write",
+            sample_path.display()
+        );
+        for (method, fragments) in predictions {
+            let overlay_path = args.out.join(format!("segmentation-{}.png", method.name()));
+            write_overlay(image, fragments, &overlay_path)?;
+        }
     }
     tracing::info!("segmentation report written to {}", args.out.display());
     let summary: Vec<serde_json::Value> = results.iter().map(summary_of).collect();
@@ -97,19 +105,12 @@ pub fn run(args: SegmentBenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The first scene with `method`'s fragments outlined (holes too) and numbered, so that a person
-/// can see what it found.
-fn write_overlay(
-    image: &Mat,
-    method: SegmentMethod,
-    store: &ModelStore,
-    threads: usize,
-    path: &std::path::Path,
-) -> anyhow::Result<()> {
-    let fragments = Segmenter::new(method, store, threads)?.segment(image)?;
+/// `image` with `fragments` outlined (holes too) and numbered, so that a person can see what a
+/// method found.
+fn write_overlay(image: &Mat, fragments: &[SegmentedFragment], path: &std::path::Path) -> anyhow::Result<()> {
     let mut overlay = image.try_clone()?;
     let colour = Scalar::new(60.0, 220.0, 60.0, 0.0);
-    for fragment in &fragments {
+    for fragment in fragments {
         let mut outlines = Vector::<Vector<Point>>::new();
         for contour in std::iter::once(&fragment.outer_contour).chain(&fragment.inner_contours) {
             outlines.push(contour.iter().map(|&[x, y]| Point::new(x, y)).collect());

@@ -6,7 +6,7 @@
 //! when it is not. Predictions left unpaired are *extra* (a piece of table, or one fragment cut
 //! in two).
 
-use crate::table_scene::{render_scene, ScenePages, SceneParams};
+use crate::table_scene::{render_scene, ScenePages, SceneParams, TableScene};
 use crate::EvalError;
 use folio_vision::onnx::ModelStore;
 use folio_vision::segment::{SegmentMethod, SegmentedFragment, Segmenter};
@@ -158,13 +158,26 @@ pub struct SegmentationBenchConfig {
     pub threads: usize,
 }
 
+/// What one method found in one scene.
+pub type MethodPrediction = (SegmentMethod, Vec<SegmentedFragment>);
+
+/// One scene and what each method that ran found in it, shown to the benchmark's caller after
+/// each scene.
+pub struct SceneOutcome<'a> {
+    /// The scene.
+    pub scene: &'a TableScene,
+    /// Each method's fragments, in the configured order, missing methods left out.
+    pub predictions: &'a [MethodPrediction],
+}
+
 /// Runs every method of `config` on the same scenes; a method that cannot be loaded is
-/// reported as missing. `progress` is called after each scene.
+/// reported as missing. `on_scene` is called after each scene (for progress, or to keep a
+/// sample); an error it returns stops the run.
 pub fn run_segmentation_bench(
     pages: &ScenePages,
     config: &SegmentationBenchConfig,
     store: &ModelStore,
-    mut progress: impl FnMut(),
+    mut on_scene: impl FnMut(SceneOutcome<'_>) -> Result<(), EvalError>,
 ) -> Result<Vec<MethodResult>, EvalError> {
     let methods = &config.methods;
     let threads = config.threads;
@@ -188,7 +201,8 @@ pub fn run_segmentation_bench(
         .collect();
     for seed in config.first_seed..config.first_seed + config.scenes {
         let scene = render_scene(pages, seed, &config.scene)?;
-        for ((_, segmenter), result) in segmenters.iter_mut().zip(results.iter_mut()) {
+        let mut predictions = Vec::new();
+        for ((method, segmenter), result) in segmenters.iter_mut().zip(results.iter_mut()) {
             let Ok(segmenter) = segmenter else {
                 continue;
             };
@@ -198,8 +212,12 @@ pub fn run_segmentation_bench(
             result
                 .scenes
                 .push(score_scene(&scene.labels, scene.fragment_count, &predicted, ms)?);
+            predictions.push((*method, predicted));
         }
-        progress();
+        on_scene(SceneOutcome {
+            scene: &scene,
+            predictions: &predictions,
+        })?;
     }
     Ok(results)
 }
