@@ -18,7 +18,8 @@ use opencv::prelude::*;
 const TABLE: i32 = 1;
 
 /// Splits `mask` (`CV_8UC1`, 0/255) of `image` (BGR) into fragments of at least
-/// `min_fragment_px` pixels, ordered top to bottom by centroid and numbered from 1.
+/// `min_fragment_px` pixels, ordered top to bottom by centroid (numbered later, by
+/// [`super::Segmenter::segment`], once the pieces that are table texture are dropped).
 pub fn fragments_of(
     image: &Mat,
     mask: &Mat,
@@ -60,9 +61,6 @@ pub fn fragments_of(
             .total_cmp(&b.centroid[1])
             .then(a.centroid[0].total_cmp(&b.centroid[0]))
     });
-    for (k, fragment) in fragments.iter_mut().enumerate() {
-        fragment.index = k + 1;
-    }
     Ok(fragments)
 }
 
