@@ -2,7 +2,7 @@
 //! name, so that `folio locate --method NAME` and a benchmark row are the same thing.
 
 use crate::cache::FeatureCache;
-use crate::methods::{robust_sift::RobustSift, sift_nn::SiftNearestNeighbour, xfeat_mnn::XFeatMnn};
+use crate::methods::{learned::LearnedMethod, robust_sift::RobustSift, sift_nn::SiftNearestNeighbour};
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::MatTraitConst;
@@ -63,7 +63,9 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(RobustSift::fast()),
         Box::new(RobustSift::thorough()),
         Box::new(RobustSift::cascade()),
-        Box::new(XFeatMnn::default()),
+        Box::new(LearnedMethod::xfeat_mnn()),
+        Box::new(LearnedMethod::xfeat_lighterglue()),
+        Box::new(LearnedMethod::disk_lightglue()),
     ]
 }
 

@@ -1,5 +1,9 @@
 //! Learned local features through ONNX Runtime: the networks' pre- and post-processing
-//! ([`xfeat`]) and matching their descriptors ([`mutual_nn`]).
+//! ([`xfeat`], [`disk`], sharing [`keypoints`]) and matching their descriptors, by mutual
+//! nearest neighbour ([`mutual_nn`]) or by a learned matcher ([`lightglue`]).
 
+pub mod disk;
+pub mod keypoints;
+pub mod lightglue;
 pub mod mutual_nn;
 pub mod xfeat;

@@ -11,10 +11,10 @@
 //! resized, so coordinates need no correction, and reliability and features are sampled
 //! bilinearly at pixel centres ((x + 0.5) / 8 − 0.5) where the reference samples bicubically.
 
+use super::keypoints::{is_local_max, padded_input, strongest, unit_length, Keypoints};
 use crate::onnx::{open_session, ModelStore};
 use crate::VisionError;
-use ndarray::Array4;
-use opencv::core::{self, Mat, Point2f, Scalar};
+use opencv::core::{Mat, Point2f};
 use opencv::prelude::*;
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -28,17 +28,6 @@ pub const DESCRIPTOR_DIM: usize = 64;
 const DETECTION_THRESHOLD: f32 = 0.05;
 /// Side of the non-maximum suppression window (XFeat's default).
 const NMS_SIDE: usize = 5;
-
-/// Keypoints of one image.
-#[derive(Debug, Clone, Default)]
-pub struct Keypoints {
-    /// Positions in image pixels.
-    pub points: Vec<Point2f>,
-    /// Heatmap × reliability, highest first.
-    pub scores: Vec<f32>,
-    /// [`DESCRIPTOR_DIM`] values per keypoint, L2-normalised, row-major.
-    pub descriptors: Vec<f32>,
-}
 
 /// A loaded XFeat backbone.
 pub struct XFeat {
@@ -60,22 +49,7 @@ impl XFeat {
     /// usable; `None` = everywhere) is set.
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
-        let (padded_w, padded_h) = (width.div_ceil(32).max(1) * 32, height.div_ceil(32).max(1) * 32);
-        let mut padded = Mat::default();
-        core::copy_make_border(
-            gray,
-            &mut padded,
-            0,
-            (padded_h - height) as i32,
-            0,
-            (padded_w - width) as i32,
-            core::BORDER_REPLICATE,
-            Scalar::all(0.0),
-        )?;
-        let pixels = padded.data_bytes()?;
-        let input = Array4::from_shape_fn((1, 1, padded_h, padded_w), |(_, _, y, x)| {
-            f32::from(pixels[y * padded_w + x]) / 255.0
-        });
+        let (input, padded_w, padded_h) = padded_input(gray, 32, 1)?;
         let model_error = |e: ort::Error| VisionError::Model {
             path: self.path.clone(),
             problem: e.to_string(),
@@ -115,27 +89,23 @@ impl XFeat {
                     continue;
                 }
                 let value = heatmap[y * padded_w + x];
-                if value > DETECTION_THRESHOLD && is_local_max(&heatmap, padded_w, padded_h, x, y) {
+                if value > DETECTION_THRESHOLD && is_local_max(&heatmap, (padded_w, padded_h), (x, y), NMS_SIDE) {
                     let (cx, cy) = cell_coordinates(x, y);
                     let score = value * bilinear(&reliability, cells_w, cells_h, 0, cx, cy);
                     candidates.push((score, x, y));
                 }
             }
         }
-        candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-        candidates.truncate(top_k);
         let unit_feats = normalise_channels(&feats, cells_w * cells_h);
         let mut keypoints = Keypoints::default();
-        for (score, x, y) in candidates {
+        for (score, x, y) in strongest(candidates, top_k) {
             let (cx, cy) = cell_coordinates(x, y);
-            let mut descriptor: Vec<f32> = (0..DESCRIPTOR_DIM)
+            let descriptor = (0..DESCRIPTOR_DIM)
                 .map(|c| bilinear(&unit_feats, cells_w, cells_h, c, cx, cy))
                 .collect();
-            let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
-            descriptor.iter_mut().for_each(|v| *v /= norm);
             keypoints.points.push(Point2f::new(x as f32, y as f32));
             keypoints.scores.push(score);
-            keypoints.descriptors.extend(descriptor);
+            keypoints.descriptors.extend(unit_length(descriptor));
         }
         Ok(keypoints)
     }
@@ -162,19 +132,6 @@ fn spread_cells(logits: &[f32], cells_w: usize, cells_h: usize) -> Vec<f32> {
         }
     }
     heatmap
-}
-
-fn is_local_max(heatmap: &[f32], width: usize, height: usize, x: usize, y: usize) -> bool {
-    let value = heatmap[y * width + x];
-    let reach = NMS_SIDE / 2;
-    for ny in y.saturating_sub(reach)..=(y + reach).min(height - 1) {
-        for nx in x.saturating_sub(reach)..=(x + reach).min(width - 1) {
-            if heatmap[ny * width + nx] > value {
-                return false;
-            }
-        }
-    }
-    true
 }
 
 /// A full-resolution pixel's position on the 1/8 grid, pixel centres aligned.

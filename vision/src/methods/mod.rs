@@ -1,5 +1,6 @@
 //! The localisation methods, one module each, all behind [`crate::Matcher`].
 
+pub mod learned;
 pub mod robust_sift;
 pub mod sift_nn;
-pub mod xfeat_mnn;
+mod turned_search;

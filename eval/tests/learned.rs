@@ -1,0 +1,167 @@
+//! The learned methods with the real XFeat, LighterGlue, DISK and DISK-LightGlue weights
+//! (exported to ONNX by the set-up), on real pages:
+//! - `xfeat-mnn` on fragments turned through the rotation experiment: at the turns it searches
+//!   (0 and 180 degrees among the experiment's) every fragment is located Good, and most of the
+//!   other angles too, within XFeat's tolerance of about 20 degrees;
+//! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's, match a crop of a page to a
+//!   larger crop around it at the true offset;
+//! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`.
+
+use folio_eval::bench::{run_bench, BenchConfig, Trial};
+use folio_eval::damage::DamageLevel;
+use folio_eval::documents::{discover_documents, select_documents};
+use folio_eval::experiment::Experiment;
+use folio_eval::metrics::Grade;
+use folio_eval::tear::TearParams;
+use folio_vision::cache::FeatureCache;
+use folio_vision::learned::disk::{self, Disk};
+use folio_vision::learned::keypoints::Keypoints;
+use folio_vision::learned::lightglue::{KeypointSet, LightGlue};
+use folio_vision::learned::xfeat::{self, XFeat};
+use folio_vision::methods::learned::{DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
+use folio_vision::onnx::ModelStore;
+use opencv::core::{Mat, Rect};
+use opencv::imgproc;
+use opencv::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn references() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/references")
+}
+
+fn two_documents_config(methods: &[&str], level: DamageLevel, experiment: Experiment) -> BenchConfig {
+    let documents = select_documents(
+        discover_documents(&references()).expect("discover"),
+        &["aitzgorri".into(), "form".into()],
+    )
+    .expect("select");
+    BenchConfig {
+        documents,
+        methods: methods.iter().map(|m| m.to_string()).collect(),
+        levels: vec![level],
+        experiments: vec![experiment],
+        fragments_per_document: 2,
+        seed: 2026,
+        template_px: 1600,
+        tear: TearParams::default(),
+    }
+}
+
+fn good_count(trials: &[Trial], method: &str) -> usize {
+    trials
+        .iter()
+        .filter(|t| t.method == method && t.grade == Grade::Good)
+        .count()
+}
+
+#[test]
+fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
+    let config = two_documents_config(&["xfeat-mnn"], DamageLevel::None, Experiment::Rotation);
+    let run = run_bench(&config, &FeatureCache::disabled(), &|_| {}).expect("bench (is the XFeat model installed?)");
+    assert!(run.trials.iter().all(|t| t.error.is_none()), "no trial errors");
+    let good = |keep: &dyn Fn(&Trial) -> bool| {
+        let kept: Vec<&Trial> = run.trials.iter().filter(|t| keep(t)).collect();
+        kept.iter().filter(|t| t.grade == Grade::Good).count() as f64 / kept.len() as f64
+    };
+    let searched = good(&|t| t.value == 0.0 || t.value == 180.0);
+    assert_eq!(searched, 1.0, "every fragment at 0 and 180 degrees is Good");
+    let all = good(&|_| true);
+    assert!(all >= 0.6, "{all:.2} of all turns Good");
+}
+
+/// Detects keypoints (with `detect`) in a crop of a real page and in a larger crop around it,
+/// matches them with `matcher`, and checks that at least `min_matches` are found and at least
+/// `min_share` of them lie within 3 px of the true offset.
+fn assert_matches_at_the_true_offset(
+    mut detect: impl FnMut(&Mat) -> Keypoints,
+    matcher: &mut LightGlue,
+    min_matches: usize,
+    min_share: f64,
+) {
+    let page = folio_vision::images::read_bgr(&references().join("landscape/aitzgorri.jpg")).expect("page");
+    let mut gray = Mat::default();
+    imgproc::cvt_color_def(&page, &mut gray, imgproc::COLOR_BGR2GRAY).expect("gray");
+    let view = Rect::new(1200, 800, 640, 480);
+    // Not multiples of 8 or 16, so the networks' cells fall differently on the two crops.
+    let (dx, dy) = (150, 110);
+    let crop = Rect::new(view.x + dx, view.y + dy, 320, 240);
+    let mut keypoints_of = |rect: Rect| detect(&Mat::roi(&gray, rect).expect("roi").try_clone().expect("copy"));
+    let (small, large) = (keypoints_of(crop), keypoints_of(view));
+    let pairs = matcher
+        .match_sets(
+            &KeypointSet {
+                points: &small.points,
+                descriptors: &small.descriptors,
+                image_size: (crop.width, crop.height),
+            },
+            &KeypointSet {
+                points: &large.points,
+                descriptors: &large.descriptors,
+                image_size: (view.width, view.height),
+            },
+            0.1,
+        )
+        .expect("match");
+    let on_offset = pairs
+        .iter()
+        .filter(|p| {
+            let (a, b) = (small.points[p.a], large.points[p.b]);
+            ((b.x - a.x - dx as f32).powi(2) + (b.y - a.y - dy as f32).powi(2)).sqrt() <= 3.0
+        })
+        .count();
+    assert!(pairs.len() >= min_matches, "{} matches", pairs.len());
+    assert!(
+        on_offset as f64 >= min_share * pairs.len() as f64,
+        "{on_offset} of {} matches at the true offset",
+        pairs.len()
+    );
+    assert!(pairs.iter().all(|p| p.score > 0.1 && p.score <= 1.0));
+}
+
+#[test]
+fn lighterglue_matches_xfeat_keypoints_of_a_crop_to_the_page_around_it() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network = XFeat::load(&store, 2).expect("XFeat model (run scripts/models/fetch.py)");
+    let mut matcher = LightGlue::load(&store, LIGHTERGLUE_FILE, xfeat::DESCRIPTOR_DIM, 2)
+        .expect("LighterGlue model (run scripts/models/fetch.py)");
+    // Measured: 102 of 150 LighterGlue matches within 2 px, 123 within 4 px (DISK: 115 of 115).
+    assert_matches_at_the_true_offset(
+        |image| network.detect(image, None, 512).expect("detect"),
+        &mut matcher,
+        100,
+        0.7,
+    );
+}
+
+#[test]
+fn lightglue_matches_disk_keypoints_of_a_crop_to_the_page_around_it() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network = Disk::load(&store, 2).expect("DISK model (run scripts/models/fetch.py)");
+    let mut matcher = LightGlue::load(&store, DISK_LIGHTGLUE_FILE, disk::DESCRIPTOR_DIM, 2)
+        .expect("DISK LightGlue model (run scripts/models/fetch.py)");
+    assert_matches_at_the_true_offset(
+        |image| network.detect(image, None, 512).expect("detect"),
+        &mut matcher,
+        100,
+        0.95,
+    );
+}
+
+#[test]
+fn lighterglue_locates_more_strongly_damaged_shrunken_fragments_than_mutual_nearest_neighbour() {
+    let config = two_documents_config(
+        &["xfeat-mnn", "xfeat-lighterglue"],
+        DamageLevel::Strong,
+        Experiment::Scale,
+    );
+    let run = run_bench(&config, &FeatureCache::disabled(), &|_| {}).expect("bench (are the XFeat models installed?)");
+    assert!(run.trials.iter().all(|t| t.error.is_none()), "no trial errors");
+    let (mnn, lighterglue) = (
+        good_count(&run.trials, "xfeat-mnn"),
+        good_count(&run.trials, "xfeat-lighterglue"),
+    );
+    assert!(
+        lighterglue > mnn,
+        "xfeat-lighterglue {lighterglue} Good, xfeat-mnn {mnn}"
+    );
+}

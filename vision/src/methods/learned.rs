@@ -1,0 +1,421 @@
+//! The learned-feature methods: keypoints and descriptors of XFeat
+//! ([`crate::learned::xfeat`]) or DISK ([`crate::learned::disk`]) paired by mutual nearest
+//! neighbour, a RANSAC similarity fit and pixel verification of each hypothesis (`xfeat-mnn`);
+//! `xfeat-lighterglue` and `disk-lightglue` add the network's LightGlue
+//! ([`crate::learned::lightglue`]) where that is not enough.
+//!
+//! Neither network is rotation- or scale-invariant, so both are searched. The template's features
+//! are computed once at full, half and quarter size and pooled (points mapped back to full-size
+//! template pixels), which covers fragments down to a quarter of the template's scale. The
+//! fragment is tried turned by 0, 90, 180 and 270 degrees, then by the diagonals (XFeat
+//! tolerates about 20 degrees), enlarged first when it is small ([`super::turned_search`]), and
+//! the best-verified pose wins. A pose that verifies well enough ends the search early.
+//!
+//! LighterGlue matching a small fragment against the whole page does poorly: most template
+//! points have no counterpart and its positional encoding sees one page-sized image. So the
+//! LightGlue methods use it where it is strong, on two views that overlap: when no pose
+//! verified well enough, the leading hypotheses of the search each say where the fragment lies;
+//! the template is cut there (with a margin), turned and scaled into the fragment's frame, and
+//! LightGlue matches the fragment against that view. Its matches are fitted and verified like
+//! the others.
+
+use super::turned_search::{map_point, warp, PoseSearch, PreparedFragment, TurnedFragment};
+use crate::cache::FeatureCache;
+use crate::features::resize_by;
+use crate::learned::disk::{self, Disk};
+use crate::learned::keypoints::Keypoints;
+use crate::learned::lightglue::{KeypointSet, LightGlue};
+use crate::learned::mutual_nn::mutual_nearest;
+use crate::learned::xfeat::{self, XFeat};
+use crate::matcher::{Matcher, TemplateIndex};
+use crate::morphology::morph;
+use crate::onnx::ModelStore;
+use crate::pose_fit::RansacParams;
+use crate::verify::VerificationPyramid;
+use crate::{FragmentImage, Template, VisionError};
+use folio_core::{Located, Similarity2};
+use opencv::core::{self, Mat, Point2f, Scalar};
+use opencv::imgproc;
+use opencv::prelude::*;
+use serde::Serialize;
+
+/// The LighterGlue model file in the store.
+pub const LIGHTERGLUE_FILE: &str = "xfeat-lighterglue.onnx";
+/// DISK's LightGlue model file in the store.
+pub const DISK_LIGHTGLUE_FILE: &str = "disk-lightglue.onnx";
+
+/// Which network finds and describes the keypoints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureNetwork {
+    /// XFeat (64-value descriptors; LighterGlue).
+    XFeat,
+    /// DISK (128-value descriptors; LightGlue).
+    Disk,
+}
+
+impl FeatureNetwork {
+    fn model_file(self) -> &'static str {
+        match self {
+            FeatureNetwork::XFeat => xfeat::MODEL_FILE,
+            FeatureNetwork::Disk => disk::MODEL_FILE,
+        }
+    }
+
+    fn lightglue_file(self) -> &'static str {
+        match self {
+            FeatureNetwork::XFeat => LIGHTERGLUE_FILE,
+            FeatureNetwork::Disk => DISK_LIGHTGLUE_FILE,
+        }
+    }
+
+    fn descriptor_dim(self) -> usize {
+        match self {
+            FeatureNetwork::XFeat => xfeat::DESCRIPTOR_DIM,
+            FeatureNetwork::Disk => disk::DESCRIPTOR_DIM,
+        }
+    }
+
+    fn load(self, store: &ModelStore, threads: usize) -> Result<Extractor, VisionError> {
+        Ok(match self {
+            FeatureNetwork::XFeat => Extractor::XFeat(XFeat::load(store, threads)?),
+            FeatureNetwork::Disk => Extractor::Disk(Disk::load(store, threads)?),
+        })
+    }
+}
+
+/// A loaded feature network.
+enum Extractor {
+    XFeat(XFeat),
+    Disk(Disk),
+}
+
+impl Extractor {
+    fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
+        match self {
+            Extractor::XFeat(network) => network.detect(gray, mask, top_k),
+            Extractor::Disk(network) => network.detect(gray, mask, top_k),
+        }
+    }
+}
+
+/// LightGlue on the template around each leading hypothesis.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LightGlueRefinement {
+    /// Hypotheses refined, best-verified first.
+    pub hypotheses: usize,
+    /// Margin of the template view around the fragment, as a fraction of its size per side.
+    pub margin: f64,
+    /// Keypoints kept from the fragment and from the view.
+    pub top_k: usize,
+    /// Least match probability of a pair (LightGlue's default).
+    pub min_probability: f32,
+}
+
+/// Settings of a learned-feature method.
+#[derive(Debug, Clone, Serialize)]
+pub struct LearnedMethod {
+    /// The keypoint network.
+    pub features: FeatureNetwork,
+    /// Least cosine similarity of a mutual nearest neighbour pair.
+    pub min_similarity: f32,
+    /// LightGlue where mutual nearest neighbours found no pose good enough (`None`: not
+    /// used).
+    pub refinement: Option<LightGlueRefinement>,
+    /// Keypoints kept from the full-size template; the smaller sizes keep proportionally fewer.
+    pub template_top_k: usize,
+    /// Keypoints kept from a fragment.
+    pub fragment_top_k: usize,
+    /// Template sizes whose features are pooled.
+    pub template_scales: Vec<f64>,
+    /// Fragments whose side (square root of the area) is smaller are enlarged to it, at most
+    /// 4×.
+    pub min_fragment_side_px: f64,
+    /// Keypoints closer than this to the torn edge are dropped (they describe the cut).
+    pub edge_margin_px: i32,
+    /// Fit of fragment pixels to template pixels.
+    pub ransac: RansacParams,
+    /// Turns of the fragment tried, in order, degrees; the search stops at the first that
+    /// verifies well enough. The right angles come first; the diagonals catch fragments turned
+    /// too far from all four for XFeat.
+    pub turns_deg: Vec<f64>,
+    /// Hypotheses per turn of the fragment.
+    pub max_hypotheses: usize,
+    /// A pose verified at least this well ends the search.
+    pub good_enough: f64,
+    /// The best pose is returned only if it verifies at least this well.
+    pub min_verification: f64,
+    /// CPU threads for the networks.
+    pub threads: usize,
+}
+
+impl LearnedMethod {
+    /// `xfeat-mnn`: XFeat and mutual nearest neighbours only.
+    pub fn xfeat_mnn() -> Self {
+        Self {
+            features: FeatureNetwork::XFeat,
+            min_similarity: 0.5,
+            refinement: None,
+            template_top_k: 4096,
+            fragment_top_k: 1024,
+            template_scales: vec![1.0, 0.5, 0.25],
+            min_fragment_side_px: 160.0,
+            edge_margin_px: 3,
+            ransac: RansacParams {
+                threshold_px: 6.0,
+                ..RansacParams::default()
+            },
+            turns_deg: vec![0.0, 90.0, 180.0, 270.0, 45.0, 135.0, 225.0, 315.0],
+            max_hypotheses: 2,
+            good_enough: 0.3,
+            min_verification: 0.08,
+            threads: 2,
+        }
+    }
+
+    /// `xfeat-lighterglue`: `xfeat-mnn`, then LighterGlue around the three leading hypotheses
+    /// when none verified well enough.
+    pub fn xfeat_lighterglue() -> Self {
+        Self {
+            refinement: Some(LightGlueRefinement {
+                hypotheses: 3,
+                margin: 0.5,
+                top_k: 1024,
+                min_probability: 0.1,
+            }),
+            ..Self::xfeat_mnn()
+        }
+    }
+
+    /// `disk-lightglue`: DISK with mutual nearest neighbours, then DISK's LightGlue around the
+    /// three leading hypotheses when none verified well enough. DISK's U-Net runs at full
+    /// resolution, so the template keeps fewer points and LightGlue fewer than LighterGlue.
+    pub fn disk_lightglue() -> Self {
+        let xfeat = Self::xfeat_lighterglue();
+        Self {
+            features: FeatureNetwork::Disk,
+            refinement: xfeat.refinement.map(|r| LightGlueRefinement { top_k: 512, ..r }),
+            ..xfeat
+        }
+    }
+
+    fn model_files(&self) -> Vec<&'static str> {
+        let mut files = vec![self.features.model_file()];
+        if self.refinement.is_some() {
+            files.push(self.features.lightglue_file());
+        }
+        files
+    }
+}
+
+impl Matcher for LearnedMethod {
+    fn name(&self) -> &'static str {
+        match (self.features, self.refinement.is_some()) {
+            (FeatureNetwork::XFeat, false) => "xfeat-mnn",
+            (FeatureNetwork::XFeat, true) => "xfeat-lighterglue",
+            (FeatureNetwork::Disk, false) => "disk-mnn",
+            (FeatureNetwork::Disk, true) => "disk-lightglue",
+        }
+    }
+
+    fn summary(&self) -> &'static str {
+        match (self.features, self.refinement.is_some()) {
+            (FeatureNetwork::XFeat, false) => {
+                "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified"
+            }
+            (FeatureNetwork::XFeat, true) => {
+                "xfeat-mnn, then LighterGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough"
+            }
+            (FeatureNetwork::Disk, false) => {
+                "DISK (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified"
+            }
+            (FeatureNetwork::Disk, true) => {
+                "DISK + mutual nearest neighbour, then DISK's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough"
+            }
+        }
+    }
+
+    fn settings(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+
+    fn missing(&self) -> Option<String> {
+        crate::onnx::runtime::installed_runtime_library().err().or_else(|| {
+            let store = ModelStore::in_user_cache_dir();
+            self.model_files()
+                .into_iter()
+                .find_map(|file| store.model_path(file).err())
+                .map(|e| e.to_string())
+        })
+    }
+
+    fn index_template(
+        &self,
+        template: &Template,
+        _cache: &FeatureCache,
+    ) -> Result<Box<dyn TemplateIndex>, VisionError> {
+        let store = ModelStore::in_user_cache_dir();
+        let mut network = self.features.load(&store, self.threads)?;
+        let mut pooled = Keypoints::default();
+        for &scale in &self.template_scales {
+            let resized = resize_by(&template.gray, scale)?;
+            let size = (resized.cols(), resized.rows());
+            let top_k = ((self.template_top_k as f64) * scale).round().max(1.0) as usize;
+            let found = network.detect(&resized, None, top_k)?;
+            let back = Similarity2::resize_map(size, template.size());
+            pooled.points.extend(found.points.iter().map(|p| map_point(&back, *p)));
+            pooled.scores.extend(found.scores);
+            pooled.descriptors.extend(found.descriptors);
+        }
+        if pooled.points.len() < self.ransac.min_inliers {
+            return Err(VisionError::TemplateWithoutFeatures {
+                name: template.name.clone(),
+            });
+        }
+        let matcher = self
+            .refinement
+            .map(|_| {
+                LightGlue::load(
+                    &store,
+                    self.features.lightglue_file(),
+                    self.features.descriptor_dim(),
+                    self.threads,
+                )
+            })
+            .transpose()?;
+        Ok(Box::new(LearnedIndex {
+            method: self.clone(),
+            network,
+            matcher,
+            template: pooled,
+            gray: template.gray.clone(),
+            pyramid: VerificationPyramid::build(&template.gray)?,
+            size: template.size(),
+        }))
+    }
+}
+
+/// A template indexed for a learned-feature method.
+struct LearnedIndex {
+    method: LearnedMethod,
+    network: Extractor,
+    /// LightGlue, when the method refines with it.
+    matcher: Option<LightGlue>,
+    /// The template's keypoints at every size, in full-size template pixels.
+    template: Keypoints,
+    /// The template's pixels, for the views LighterGlue sees.
+    gray: Mat,
+    pyramid: VerificationPyramid,
+    size: (i32, i32),
+}
+
+impl TemplateIndex for LearnedIndex {
+    fn template_size(&self) -> (i32, i32) {
+        self.size
+    }
+
+    fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {
+        let Self {
+            method,
+            network,
+            matcher,
+            template,
+            gray,
+            pyramid,
+            ..
+        } = self;
+        let prepared = PreparedFragment::new(fragment, method.edge_margin_px, method.min_fragment_side_px)?;
+        let mut search = PoseSearch::new(fragment, pyramid, method.good_enough);
+        for &degrees in &method.turns_deg {
+            let turned = prepared.turned(degrees)?;
+            let found = network.detect(&turned.image, Some(&turned.mask), method.fragment_top_k)?;
+            let pairs = mutual_nearest(
+                &found.descriptors,
+                &template.descriptors,
+                method.features.descriptor_dim(),
+                method.min_similarity,
+            )?;
+            let src: Vec<Point2f> = pairs
+                .iter()
+                .map(|p| map_point(&turned.fragment_t_turned, found.points[p.a]))
+                .collect();
+            let dst: Vec<Point2f> = pairs.iter().map(|p| template.points[p.b]).collect();
+            if search.consider(&src, &dst, &method.ransac, method.max_hypotheses)? {
+                break;
+            }
+        }
+        if let (Some(refinement), Some(matcher), false) = (method.refinement, matcher.as_mut(), search.is_done()) {
+            let fragment_view = prepared.turned(0.0)?;
+            let side_px = f64::from(fragment.gray.cols().max(fragment.gray.rows()));
+            let fragment_keypoints =
+                network.detect(&fragment_view.image, Some(&fragment_view.mask), refinement.top_k)?;
+            for template_t_fragment in search.leading_poses(refinement.hypotheses, 0.25 * side_px) {
+                let view = TemplateView::around(gray, &template_t_fragment, &fragment_view, refinement.margin)?;
+                let view_keypoints = network.detect(&view.image, Some(&view.mask), refinement.top_k)?;
+                let pairs = matcher.match_sets(
+                    &KeypointSet {
+                        points: &fragment_keypoints.points,
+                        descriptors: &fragment_keypoints.descriptors,
+                        image_size: (fragment_view.image.cols(), fragment_view.image.rows()),
+                    },
+                    &KeypointSet {
+                        points: &view_keypoints.points,
+                        descriptors: &view_keypoints.descriptors,
+                        image_size: (view.image.cols(), view.image.rows()),
+                    },
+                    refinement.min_probability,
+                )?;
+                let src: Vec<Point2f> = pairs
+                    .iter()
+                    .map(|p| map_point(&fragment_view.fragment_t_turned, fragment_keypoints.points[p.a]))
+                    .collect();
+                let dst: Vec<Point2f> = pairs
+                    .iter()
+                    .map(|p| map_point(&view.template_t_view, view_keypoints.points[p.b]))
+                    .collect();
+                if search.consider(&src, &dst, &method.ransac, method.max_hypotheses)? {
+                    break;
+                }
+            }
+        }
+        Ok(search.finish(method.min_verification))
+    }
+}
+
+/// The template around a hypothesis, turned and scaled into the frame of the (prepared)
+/// fragment, with a margin on every side.
+struct TemplateView {
+    image: Mat,
+    /// Where the template has pixels (the view may reach past its edge).
+    mask: Mat,
+    template_t_view: Similarity2,
+}
+
+impl TemplateView {
+    fn around(
+        gray: &Mat,
+        template_t_fragment: &Similarity2,
+        fragment_view: &TurnedFragment,
+        margin: f64,
+    ) -> Result<Self, VisionError> {
+        let (width, height) = (fragment_view.image.cols(), fragment_view.image.rows());
+        let (pad_x, pad_y) = (margin * f64::from(width), margin * f64::from(height));
+        let view_t_prepared = Similarity2::translation(pad_x, pad_y);
+        let template_t_view = template_t_fragment
+            .then_after(&fragment_view.fragment_t_turned)
+            .then_after(&view_t_prepared.inverse());
+        let size = (
+            (f64::from(width) + 2.0 * pad_x).round() as i32,
+            (f64::from(height) + 2.0 * pad_y).round() as i32,
+        );
+        let view_t_template = template_t_view.inverse();
+        let image = warp(gray, &view_t_template, size, imgproc::INTER_LINEAR)?;
+        let everywhere = Mat::new_rows_cols_with_default(gray.rows(), gray.cols(), core::CV_8UC1, Scalar::all(255.0))?;
+        let covered = warp(&everywhere, &view_t_template, size, imgproc::INTER_NEAREST)?;
+        Ok(Self {
+            image,
+            mask: morph(&covered, imgproc::MORPH_ERODE, 4)?,
+            template_t_view,
+        })
+    }
+}

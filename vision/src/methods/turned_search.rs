@@ -1,0 +1,190 @@
+//! What the learned methods share, as none of their networks is rotation-invariant: the
+//! fragment prepared once (torn edge eroded, small fragments enlarged), then shown to the
+//! network turned by one angle after another; each turn's correspondences are fitted and every
+//! hypothesis verified against the template's pixels, the best-verified pose winning and a
+//! good enough one ending the search.
+
+use crate::features::resize_by;
+use crate::morphology::morph;
+use crate::pose_fit::{fit_hypotheses, RansacParams};
+use crate::verify::VerificationPyramid;
+use crate::{FragmentImage, VisionError};
+use folio_core::{Located, Similarity2};
+use nalgebra::Point2;
+use opencv::core::{self, Mat, Point2f, Scalar, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+/// A fragment ready to be turned: background filled, mask eroded away from the torn edge, both
+/// enlarged when the fragment is small.
+pub(crate) struct PreparedFragment {
+    image: Mat,
+    mask: Mat,
+    enlarged_t_fragment: Similarity2,
+}
+
+/// The fragment turned by one angle: the network's input.
+pub(crate) struct TurnedFragment {
+    /// 8-bit gray image.
+    pub image: Mat,
+    /// Where keypoints may lie (nonzero).
+    pub mask: Mat,
+    /// Maps the turned image's pixels back to the original fragment's.
+    pub fragment_t_turned: Similarity2,
+}
+
+impl PreparedFragment {
+    /// Erodes the mask by `edge_margin_px` and enlarges a fragment whose side (square root of
+    /// its area) is under `min_side_px`, at most 4×.
+    pub fn new(fragment: &FragmentImage, edge_margin_px: i32, min_side_px: f64) -> Result<Self, VisionError> {
+        let filled = fragment.filled_background()?;
+        let inner = morph(&fragment.mask, imgproc::MORPH_ERODE, edge_margin_px)?;
+        let side_px = f64::from(fragment.area_px()?).sqrt();
+        let enlarge = (min_side_px / side_px.max(1.0)).clamp(1.0, 4.0);
+        let (image, mask) = if enlarge > 1.0 {
+            let mut mask = Mat::default();
+            imgproc::resize(
+                &inner,
+                &mut mask,
+                Size::new(0, 0),
+                enlarge,
+                enlarge,
+                imgproc::INTER_NEAREST,
+            )?;
+            (resize_by(&filled, enlarge)?, mask)
+        } else {
+            (filled, inner)
+        };
+        let enlarged_t_fragment = Similarity2::resize_map(
+            (fragment.gray.cols(), fragment.gray.rows()),
+            (image.cols(), image.rows()),
+        );
+        Ok(Self {
+            image,
+            mask,
+            enlarged_t_fragment,
+        })
+    }
+
+    /// The fragment turned by `degrees` on a canvas that holds all of it.
+    pub fn turned(&self, degrees: f64) -> Result<TurnedFragment, VisionError> {
+        let (turned_t_enlarged, size) =
+            Similarity2::rotation_to_fit(degrees.to_radians(), self.image.cols(), self.image.rows());
+        Ok(TurnedFragment {
+            image: warp(&self.image, &turned_t_enlarged, size, imgproc::INTER_LINEAR)?,
+            mask: warp(&self.mask, &turned_t_enlarged, size, imgproc::INTER_NEAREST)?,
+            fragment_t_turned: turned_t_enlarged.then_after(&self.enlarged_t_fragment).inverse(),
+        })
+    }
+}
+
+/// The best-verified pose so far of one fragment, and every pose verified on the way.
+pub(crate) struct PoseSearch<'a> {
+    fragment: &'a FragmentImage,
+    pyramid: &'a VerificationPyramid,
+    good_enough: f64,
+    best: Option<Located>,
+    verified: Vec<Located>,
+}
+
+impl<'a> PoseSearch<'a> {
+    /// A search for `fragment` in the template `pyramid` verifies; a pose verified at least
+    /// `good_enough` ends it.
+    pub fn new(fragment: &'a FragmentImage, pyramid: &'a VerificationPyramid, good_enough: f64) -> Self {
+        Self {
+            fragment,
+            pyramid,
+            good_enough,
+            best: None,
+            verified: Vec::new(),
+        }
+    }
+
+    /// Fits up to `max_hypotheses` poses to the correspondences (fragment pixels `src`,
+    /// template pixels `dst`) and verifies each. Returns whether the search is done.
+    pub fn consider(
+        &mut self,
+        src: &[Point2f],
+        dst: &[Point2f],
+        ransac: &RansacParams,
+        max_hypotheses: usize,
+    ) -> Result<bool, VisionError> {
+        let (fragment, pyramid, good_enough) = (self.fragment, self.pyramid, self.good_enough);
+        let (best, verified) = (&mut self.best, &mut self.verified);
+        fit_hypotheses(src, dst, ransac, max_hypotheses, |fit| {
+            let verification = pyramid.score(&fragment.gray, &fragment.mask, &fit.pose)?;
+            let candidate = Located {
+                pose: fit.pose,
+                inliers: fit.inlier_count(),
+                verification: Some(verification),
+            };
+            if best.as_ref().is_none_or(|b| verification_of(b) < verification) {
+                *best = Some(candidate.clone());
+            }
+            verified.push(candidate);
+            Ok(verification >= good_enough)
+        })?;
+        Ok(self.is_done())
+    }
+
+    /// Whether a good enough pose has been found.
+    pub fn is_done(&self) -> bool {
+        self.best
+            .as_ref()
+            .is_some_and(|b| verification_of(b) >= self.good_enough)
+    }
+
+    /// Up to `count` of the poses verified so far, best first, each placing the fragment's
+    /// centre at least `min_apart_px` template pixels from those before it.
+    pub fn leading_poses(&self, count: usize, min_apart_px: f64) -> Vec<Similarity2> {
+        let mut ranked: Vec<&Located> = self.verified.iter().collect();
+        ranked.sort_by(|a, b| verification_of(b).total_cmp(&verification_of(a)));
+        let (width, height) = (self.fragment.gray.cols(), self.fragment.gray.rows());
+        let centre = Point2::new(f64::from(width) / 2.0, f64::from(height) / 2.0);
+        let mut chosen: Vec<(Similarity2, Point2<f64>)> = Vec::new();
+        for located in ranked {
+            let placed = located.pose.apply(centre);
+            if chosen.len() < count && chosen.iter().all(|(_, p)| (p - placed).norm() >= min_apart_px) {
+                chosen.push((located.pose, placed));
+            }
+        }
+        chosen.into_iter().map(|(pose, _)| pose).collect()
+    }
+
+    /// The best pose, if it verifies at least `min_verification`.
+    pub fn finish(self, min_verification: f64) -> Option<Located> {
+        self.best.filter(|b| verification_of(b) >= min_verification)
+    }
+}
+
+fn verification_of(located: &Located) -> f64 {
+    located.verification.unwrap_or(-1.0)
+}
+
+/// `p` mapped through `pose`.
+pub(crate) fn map_point(pose: &Similarity2, p: Point2f) -> Point2f {
+    let q = pose.apply(Point2::new(f64::from(p.x), f64::from(p.y)));
+    Point2f::new(q.x as f32, q.y as f32)
+}
+
+/// `image` mapped through `new_t_old` onto a `size` canvas, zero outside.
+pub(crate) fn warp(
+    image: &Mat,
+    new_t_old: &Similarity2,
+    size: (i32, i32),
+    interpolation: i32,
+) -> Result<Mat, VisionError> {
+    let rows = new_t_old.to_rows();
+    let affine = Mat::from_slice_2d(&[rows[0], rows[1]])?;
+    let mut out = Mat::default();
+    imgproc::warp_affine(
+        image,
+        &mut out,
+        &affine,
+        Size::new(size.0, size.1),
+        interpolation,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    Ok(out)
+}
