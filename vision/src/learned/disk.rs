@@ -9,13 +9,11 @@
 //! multiple of 16 by replicating the edge where kornia pads with zeros.
 
 use super::keypoints::{is_local_max, padded_input, strongest, unit_length, Keypoints};
-use crate::onnx::{open_session, ModelStore};
+use crate::onnx::{model_error, Graph, ModelStore};
 use crate::VisionError;
 use opencv::core::{Mat, Point2f};
 use opencv::prelude::*;
-use ort::session::Session;
 use ort::value::TensorRef;
-use std::path::PathBuf;
 
 /// The model file in the store.
 pub const MODEL_FILE: &str = "disk.onnx";
@@ -26,17 +24,14 @@ const NMS_SIDE: usize = 5;
 
 /// A loaded DISK U-Net.
 pub struct Disk {
-    session: Session,
-    path: PathBuf,
+    graph: Graph,
 }
 
 impl Disk {
     /// Loads `disk.onnx` from `store`, to run on `threads` CPU threads.
     pub fn load(store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
-        let path = store.model_path(MODEL_FILE)?;
         Ok(Self {
-            session: open_session(&path, threads)?,
-            path,
+            graph: Graph::open(store, MODEL_FILE, threads)?,
         })
     }
 
@@ -45,21 +40,18 @@ impl Disk {
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
         let (input, padded_w, padded_h) = padded_input(gray, 16, 3)?;
-        let model_error = |e: ort::Error| VisionError::Model {
-            path: self.path.clone(),
-            problem: e.to_string(),
-        };
-        let outputs = self
-            .session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(model_error)?])
-            .map_err(model_error)?;
-        let heatmap = outputs[0].try_extract_array::<f32>().map_err(model_error)?;
-        let descriptors = outputs[1].try_extract_array::<f32>().map_err(model_error)?;
+        let (session, path) = self.graph.parts();
+        let error = model_error(path);
+        let outputs = session
+            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
+            .map_err(&error)?;
+        let heatmap = outputs[0].try_extract_array::<f32>().map_err(&error)?;
+        let descriptors = outputs[1].try_extract_array::<f32>().map_err(&error)?;
         let (heatmap, descriptors) = match (heatmap.as_slice(), descriptors.as_slice()) {
             (Some(h), Some(d)) if h.len() == padded_w * padded_h && d.len() == DESCRIPTOR_DIM * h.len() => (h, d),
             _ => {
                 return Err(VisionError::Model {
-                    path: self.path.clone(),
+                    path: path.to_path_buf(),
                     problem: format!(
                         "unexpected outputs {:?} and {:?} for a {padded_w}×{padded_h} input",
                         heatmap.shape(),

@@ -7,13 +7,11 @@
 //! mutual best entries of the assignment whose probability exceeds a threshold.
 
 use super::mutual_nn::{mutual_best, Pair};
-use crate::onnx::{open_session, ModelStore};
+use crate::onnx::{model_error, Graph, ModelStore};
 use crate::VisionError;
 use ndarray::{Array3, ArrayView2};
 use opencv::core::Point2f;
-use ort::session::Session;
 use ort::value::TensorRef;
-use std::path::PathBuf;
 
 /// One image's keypoints as LightGlue sees them.
 #[derive(Debug, Clone, Copy)]
@@ -28,8 +26,7 @@ pub struct KeypointSet<'a> {
 
 /// A loaded LightGlue graph.
 pub struct LightGlue {
-    session: Session,
-    path: PathBuf,
+    graph: Graph,
     descriptor_dim: usize,
 }
 
@@ -37,10 +34,8 @@ impl LightGlue {
     /// Loads `file` from `store`, a matcher of `descriptor_dim`-value descriptors, to run on
     /// `threads` CPU threads.
     pub fn load(store: &ModelStore, file: &str, descriptor_dim: usize, threads: usize) -> Result<Self, VisionError> {
-        let path = store.model_path(file)?;
         Ok(Self {
-            session: open_session(&path, threads)?,
-            path,
+            graph: Graph::open(store, file, threads)?,
             descriptor_dim,
         })
     }
@@ -59,53 +54,41 @@ impl LightGlue {
         }
         let dim = self.descriptor_dim;
         if a.descriptors.len() != m * dim || b.descriptors.len() != n * dim {
-            return Err(VisionError::Model {
-                path: self.path.clone(),
-                problem: format!(
-                    "descriptors of {} and {} values for {m} and {n} points of {dim} values",
-                    a.descriptors.len(),
-                    b.descriptors.len()
-                ),
-            });
+            return Err(self.graph.error(format!(
+                "descriptors of {} and {} values for {m} and {n} points of {dim} values",
+                a.descriptors.len(),
+                b.descriptors.len()
+            )));
         }
-        let model_error = |e: ort::Error| VisionError::Model {
-            path: self.path.clone(),
-            problem: e.to_string(),
-        };
         let keypoints0 = normalised_keypoints(a.points, a.image_size);
         let keypoints1 = normalised_keypoints(b.points, b.image_size);
         let descriptors0 =
-            Array3::from_shape_vec((1, m, dim), a.descriptors.to_vec()).map_err(|e| self.shape_error(e))?;
+            Array3::from_shape_vec((1, m, dim), a.descriptors.to_vec()).map_err(|e| self.graph.error(e))?;
         let descriptors1 =
-            Array3::from_shape_vec((1, n, dim), b.descriptors.to_vec()).map_err(|e| self.shape_error(e))?;
-        let outputs = self
-            .session
+            Array3::from_shape_vec((1, n, dim), b.descriptors.to_vec()).map_err(|e| self.graph.error(e))?;
+        let (session, path) = self.graph.parts();
+        let error = model_error(path);
+        let outputs = session
             .run(ort::inputs![
-                TensorRef::from_array_view(&keypoints0).map_err(model_error)?,
-                TensorRef::from_array_view(&keypoints1).map_err(model_error)?,
-                TensorRef::from_array_view(&descriptors0).map_err(model_error)?,
-                TensorRef::from_array_view(&descriptors1).map_err(model_error)?,
+                TensorRef::from_array_view(&keypoints0).map_err(&error)?,
+                TensorRef::from_array_view(&keypoints1).map_err(&error)?,
+                TensorRef::from_array_view(&descriptors0).map_err(&error)?,
+                TensorRef::from_array_view(&descriptors1).map_err(&error)?,
             ])
-            .map_err(model_error)?;
-        let scores = outputs[0].try_extract_array::<f32>().map_err(model_error)?;
+            .map_err(&error)?;
+        let scores = outputs[0].try_extract_array::<f32>().map_err(&error)?;
+        let unexpected = |problem: String| VisionError::Model {
+            path: path.to_path_buf(),
+            problem,
+        };
         if scores.shape() != [1, m + 1, n + 1] {
-            return Err(VisionError::Model {
-                path: self.path.clone(),
-                problem: format!("log-assignment of shape {:?} for {m} × {n} points", scores.shape()),
-            });
+            return Err(unexpected(format!(
+                "log-assignment of shape {:?} for {m} × {n} points",
+                scores.shape()
+            )));
         }
-        let scores = scores.to_shape((m + 1, n + 1)).map_err(|e| VisionError::Model {
-            path: self.path.clone(),
-            problem: e.to_string(),
-        })?;
+        let scores = scores.to_shape((m + 1, n + 1)).map_err(|e| unexpected(e.to_string()))?;
         Ok(mutual_matches(scores.view(), min_probability))
-    }
-
-    fn shape_error(&self, e: ndarray::ShapeError) -> VisionError {
-        VisionError::Model {
-            path: self.path.clone(),
-            problem: e.to_string(),
-        }
     }
 }
 

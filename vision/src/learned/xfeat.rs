@@ -12,13 +12,11 @@
 //! bilinearly at pixel centres ((x + 0.5) / 8 − 0.5) where the reference samples bicubically.
 
 use super::keypoints::{is_local_max, padded_input, strongest, unit_length, Keypoints};
-use crate::onnx::{open_session, ModelStore};
+use crate::onnx::{model_error, Graph, ModelStore};
 use crate::VisionError;
 use opencv::core::{Mat, Point2f};
 use opencv::prelude::*;
-use ort::session::Session;
 use ort::value::TensorRef;
-use std::path::PathBuf;
 
 /// The model file in the store.
 pub const MODEL_FILE: &str = "xfeat.onnx";
@@ -31,17 +29,14 @@ const NMS_SIDE: usize = 5;
 
 /// A loaded XFeat backbone.
 pub struct XFeat {
-    session: Session,
-    path: PathBuf,
+    graph: Graph,
 }
 
 impl XFeat {
     /// Loads `xfeat.onnx` from `store`, to run on `threads` CPU threads.
     pub fn load(store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
-        let path = store.model_path(MODEL_FILE)?;
         Ok(Self {
-            session: open_session(&path, threads)?,
-            path,
+            graph: Graph::open(store, MODEL_FILE, threads)?,
         })
     }
 
@@ -50,17 +45,14 @@ impl XFeat {
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
         let (input, padded_w, padded_h) = padded_input(gray, 32, 1)?;
-        let model_error = |e: ort::Error| VisionError::Model {
-            path: self.path.clone(),
-            problem: e.to_string(),
-        };
-        let outputs = self
-            .session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(model_error)?])
-            .map_err(model_error)?;
-        let feats = outputs[0].try_extract_array::<f32>().map_err(model_error)?;
-        let logits = outputs[1].try_extract_array::<f32>().map_err(model_error)?;
-        let reliability = outputs[2].try_extract_array::<f32>().map_err(model_error)?;
+        let (session, path) = self.graph.parts();
+        let error = model_error(path);
+        let outputs = session
+            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
+            .map_err(&error)?;
+        let feats = outputs[0].try_extract_array::<f32>().map_err(&error)?;
+        let logits = outputs[1].try_extract_array::<f32>().map_err(&error)?;
+        let reliability = outputs[2].try_extract_array::<f32>().map_err(&error)?;
         let (cells_w, cells_h) = (padded_w / 8, padded_h / 8);
         let expected = [1, 65, cells_h, cells_w];
         if logits.shape() != expected
@@ -68,7 +60,7 @@ impl XFeat {
             || reliability.shape() != [1, 1, cells_h, cells_w]
         {
             return Err(VisionError::Model {
-                path: self.path.clone(),
+                path: path.to_path_buf(),
                 problem: format!(
                     "unexpected output shapes {:?}, {:?}, {:?}",
                     feats.shape(),

@@ -1,10 +1,13 @@
 //! Learned models through ONNX Runtime: loading the runtime library once per process
-//! ([`runtime`]) and finding model files in the model store ([`store`]). Both are filled by
+//! ([`runtime`]), finding model files in the model store ([`store`]) and opening them
+//! ([`graph`]). Both are filled by
 //! `scripts/models/fetch.py`, which the README's set-up runs; nothing is downloaded at run time.
 
+pub mod graph;
 pub mod runtime;
 pub mod store;
 
+pub use graph::{model_error, Graph};
 pub use runtime::open_session;
 pub use store::ModelStore;
 
