@@ -128,6 +128,9 @@ pub struct LearnedMethod {
     pub fragment_top_k: usize,
     /// Template sizes whose features are pooled.
     pub template_scales: Vec<f64>,
+    /// Fragments are resized by this factor before the network sees them, or enlarged to
+    /// `min_fragment_side_px`; the template sizes should be as much smaller.
+    pub working_scale: f64,
     /// Fragments whose side (square root of the area) is smaller are enlarged to it, at most
     /// 4×.
     pub min_fragment_side_px: f64,
@@ -159,6 +162,7 @@ impl LearnedMethod {
             template_top_k: 4096,
             fragment_top_k: 1024,
             template_scales: vec![1.0, 0.5, 0.25],
+            working_scale: 1.0,
             min_fragment_side_px: 160.0,
             edge_margin_px: 3,
             ransac: RansacParams {
@@ -189,11 +193,14 @@ impl LearnedMethod {
 
     /// `disk-lightglue`: DISK with mutual nearest neighbours, then DISK's LightGlue around the
     /// three leading hypotheses when none verified well enough. DISK's U-Net runs at full
-    /// resolution, so the template keeps fewer points and LightGlue fewer than LighterGlue.
+    /// resolution, several times slower than XFeat's, so fragment and template are seen at
+    /// half size, and LightGlue gets fewer points than LighterGlue.
     pub fn disk_lightglue() -> Self {
         let xfeat = Self::xfeat_lighterglue();
         Self {
             features: FeatureNetwork::Disk,
+            template_scales: vec![0.5, 0.25, 0.125],
+            working_scale: 0.5,
             refinement: xfeat.refinement.map(|r| LightGlueRefinement { top_k: 512, ..r }),
             ..xfeat
         }
@@ -324,7 +331,12 @@ impl TemplateIndex for LearnedIndex {
             pyramid,
             ..
         } = self;
-        let prepared = PreparedFragment::new(fragment, method.edge_margin_px, method.min_fragment_side_px)?;
+        let prepared = PreparedFragment::new(
+            fragment,
+            method.edge_margin_px,
+            method.min_fragment_side_px,
+            method.working_scale,
+        )?;
         let mut search = PoseSearch::new(fragment, pyramid, method.good_enough);
         for &degrees in &method.turns_deg {
             let turned = prepared.turned(degrees)?;

@@ -16,7 +16,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 /// A fragment ready to be turned: background filled, mask eroded away from the torn edge, both
-/// enlarged when the fragment is small.
+/// resized to the network's working scale, or enlarged when the fragment is small.
 pub(crate) struct PreparedFragment {
     image: Mat,
     mask: Mat,
@@ -34,14 +34,19 @@ pub(crate) struct TurnedFragment {
 }
 
 impl PreparedFragment {
-    /// Erodes the mask by `edge_margin_px` and enlarges a fragment whose side (square root of
-    /// its area) is under `min_side_px`, at most 4×.
-    pub fn new(fragment: &FragmentImage, edge_margin_px: i32, min_side_px: f64) -> Result<Self, VisionError> {
+    /// Erodes the mask by `edge_margin_px` and resizes the fragment by `working_scale`, or
+    /// more, up to 4×, so that its side (square root of its area) is at least `min_side_px`.
+    pub fn new(
+        fragment: &FragmentImage,
+        edge_margin_px: i32,
+        min_side_px: f64,
+        working_scale: f64,
+    ) -> Result<Self, VisionError> {
         let filled = fragment.filled_background()?;
         let inner = morph(&fragment.mask, imgproc::MORPH_ERODE, edge_margin_px)?;
         let side_px = f64::from(fragment.area_px()?).sqrt();
-        let enlarge = (min_side_px / side_px.max(1.0)).clamp(1.0, 4.0);
-        let (image, mask) = if enlarge > 1.0 {
+        let enlarge = (min_side_px / side_px.max(1.0)).clamp(working_scale.min(4.0), 4.0);
+        let (image, mask) = if enlarge != 1.0 {
             let mut mask = Mat::default();
             imgproc::resize(
                 &inner,

@@ -1,6 +1,7 @@
 //! One model of the store, opened in ONNX Runtime, with errors that name its file.
 
-use super::{open_session, ModelStore};
+use super::runtime::open_session;
+use super::ModelStore;
 use crate::VisionError;
 use ort::session::Session;
 use std::path::{Path, PathBuf};

@@ -8,7 +8,6 @@ pub mod runtime;
 pub mod store;
 
 pub use graph::{model_error, Graph};
-pub use runtime::open_session;
 pub use store::ModelStore;
 
 /// The command that installs ONNX Runtime and the models, named in every "missing" error.

@@ -3,13 +3,12 @@
 //! by its maximum, then ImageNet mean and deviation per RGB channel), and the first output (the
 //! fused saliency map) is stretched to [0, 1] and resized back to the frame.
 
-use crate::onnx::{open_session, ModelStore};
+use crate::onnx::{model_error, Graph, ModelStore};
 use crate::VisionError;
 use ndarray::Array4;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::session::Session;
 use ort::value::TensorRef;
 
 /// The networks' input side in pixels.
@@ -38,15 +37,14 @@ impl U2NetModel {
 
 /// A loaded saliency network.
 pub struct U2Net {
-    session: Session,
+    graph: Graph,
 }
 
 impl U2Net {
     /// Loads `model` from `store`, to run on `threads` CPU threads.
     pub fn load(model: U2NetModel, store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
-        let path = store.model_path(model.file_name())?;
         Ok(Self {
-            session: open_session(&path, threads)?,
+            graph: Graph::open(store, model.file_name(), threads)?,
         })
     }
 
@@ -54,11 +52,12 @@ impl U2Net {
     /// [0, 1], at the image's size.
     pub fn foreground(&mut self, image: &Mat) -> Result<Mat, VisionError> {
         let input = network_input(image)?;
-        let outputs = self
-            .session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(onnx_error)?])
-            .map_err(onnx_error)?;
-        let saliency = outputs[0].try_extract_array::<f32>().map_err(onnx_error)?;
+        let (session, path) = self.graph.parts();
+        let error = model_error(path);
+        let outputs = session
+            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
+            .map_err(&error)?;
+        let saliency = outputs[0].try_extract_array::<f32>().map_err(&error)?;
         let values: Vec<f32> = saliency.iter().copied().collect();
         if values.len() != (INPUT_SIDE * INPUT_SIDE) as usize {
             return Err(VisionError::Segment {
@@ -81,12 +80,6 @@ impl U2Net {
             imgproc::INTER_LINEAR,
         )?;
         Ok(full)
-    }
-}
-
-fn onnx_error(e: ort::Error) -> VisionError {
-    VisionError::Segment {
-        problem: format!("U²-Net inference failed: {e}"),
     }
 }
 
