@@ -1,20 +1,19 @@
 //! A learned method whose model is not installed is reported as missing by `folio bench`,
-//! with the reason, and the other methods still run.
+//! with the reason (the first file it lacks), and the other methods still run.
 
 mod common;
 use common::folio_with_env;
 use serde_json::Value;
+use std::path::{Path, PathBuf};
 
-#[test]
-fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
-    let dir = tempfile::tempdir().unwrap();
-    let empty_store = dir.path().join("models");
-    std::fs::create_dir_all(&empty_store).unwrap();
-    let out = dir.path().join("report");
+/// Runs a one-fragment `folio bench` of `methods` with the model store `store`; returns the
+/// printed summary and the report folder.
+fn bench_with_store(store: &Path, methods: &str, dir: &Path) -> (Value, PathBuf) {
+    let out = dir.join("report");
     let args = [
         "bench",
         "--methods",
-        "sift-bf,xfeat-mnn",
+        methods,
         "--documents",
         "form",
         "--levels",
@@ -26,9 +25,17 @@ fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
         "--out",
         out.to_str().unwrap(),
     ];
-    let output = folio_with_env(&args, &[("FOLIO_MODELS_DIR", empty_store.to_str().unwrap())]);
+    let output = folio_with_env(&args, &[("FOLIO_MODELS_DIR", store.to_str().unwrap())]);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-    let summary: Value = serde_json::from_slice(&output.stdout).unwrap();
+    (serde_json::from_slice(&output.stdout).unwrap(), out)
+}
+
+#[test]
+fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty_store = dir.path().join("models");
+    std::fs::create_dir_all(&empty_store).unwrap();
+    let (summary, out) = bench_with_store(&empty_store, "sift-bf,xfeat-mnn", dir.path());
     let reason = summary["missing"]["xfeat-mnn"].as_str().unwrap();
     assert!(
         reason.contains("xfeat.onnx") && reason.contains("scripts/models/fetch.py"),
@@ -41,4 +48,19 @@ fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
         !report.contains("## `xfeat-mnn`: failure rate"),
         "no empty table for the missing method"
     );
+}
+
+#[test]
+fn a_lightglue_method_names_the_matcher_file_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("models");
+    std::fs::create_dir_all(&store).unwrap();
+    // The keypoint network is there (never loaded: the method is missing), its matcher is not.
+    std::fs::write(store.join("xfeat.onnx"), b"present").unwrap();
+    let (summary, _) = bench_with_store(&store, "sift-bf,xfeat-lighterglue,disk-lightglue", dir.path());
+    let lighterglue = summary["missing"]["xfeat-lighterglue"].as_str().unwrap();
+    assert!(lighterglue.contains("xfeat-lighterglue.onnx"), "{lighterglue}");
+    let disk = summary["missing"]["disk-lightglue"].as_str().unwrap();
+    assert!(disk.contains("disk.onnx"), "{disk}");
+    assert!(summary["timing_ms"]["sift-bf"].is_array(), "sift-bf ran");
 }
