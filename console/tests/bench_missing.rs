@@ -51,16 +51,26 @@ fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
 }
 
 #[test]
-fn a_lightglue_method_names_the_matcher_file_it_lacks() {
+fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("models");
     std::fs::create_dir_all(&store).unwrap();
     // The keypoint network is there (never loaded: the method is missing), its matcher is not.
     std::fs::write(store.join("xfeat.onnx"), b"present").unwrap();
-    let (summary, _) = bench_with_store(&store, "sift-bf,xfeat-lighterglue,disk-lightglue", dir.path());
+    let (summary, _) = bench_with_store(
+        &store,
+        "sift-bf,xfeat-lighterglue,disk-lightglue,superpoint-nn",
+        dir.path(),
+    );
     let lighterglue = summary["missing"]["xfeat-lighterglue"].as_str().unwrap();
     assert!(lighterglue.contains("xfeat-lighterglue.onnx"), "{lighterglue}");
     let disk = summary["missing"]["disk-lightglue"].as_str().unwrap();
     assert!(disk.contains("disk.onnx"), "{disk}");
+    // No registry has SuperPoint's weights: the reason says how to export the official ones.
+    let superpoint = summary["missing"]["superpoint-nn"].as_str().unwrap();
+    assert!(
+        superpoint.contains("superpoint.onnx") && superpoint.contains("export_superpoint.py --checkpoint"),
+        "{superpoint}"
+    );
     assert!(summary["timing_ms"]["sift-bf"].is_array(), "sift-bf ran");
 }

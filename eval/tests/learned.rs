@@ -5,7 +5,9 @@
 //!   other angles too, within XFeat's tolerance of about 20 degrees;
 //! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's, match a crop of a page to a
 //!   larger crop around it at the true offset;
-//! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`.
+//! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`;
+//! - the SuperPoint runner decodes a graph of the published architecture (random weights, as
+//!   no registry has the real ones): coordinates, border, mask, descriptors, wrong graphs.
 
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
 use folio_eval::damage::DamageLevel;
@@ -17,10 +19,11 @@ use folio_vision::cache::FeatureCache;
 use folio_vision::learned::disk::{self, Disk};
 use folio_vision::learned::keypoints::Keypoints;
 use folio_vision::learned::lightglue::{KeypointSet, LightGlue};
+use folio_vision::learned::superpoint::{self, SuperPoint};
 use folio_vision::learned::xfeat::{self, XFeat};
 use folio_vision::methods::learned::{DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
 use folio_vision::onnx::ModelStore;
-use opencv::core::{Mat, Rect};
+use opencv::core::{self, Mat, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use std::path::{Path, PathBuf};
@@ -163,5 +166,71 @@ fn lighterglue_locates_more_strongly_damaged_shrunken_fragments_than_mutual_near
     assert!(
         lighterglue > mnn,
         "xfeat-lighterglue {lighterglue} Good, xfeat-mnn {mnn}"
+    );
+}
+
+fn page_crop(rect: Rect) -> Mat {
+    let page = folio_vision::images::read_bgr(&references().join("landscape/aitzgorri.jpg")).expect("page");
+    let mut gray = Mat::default();
+    imgproc::cvt_color_def(&page, &mut gray, imgproc::COLOR_BGR2GRAY).expect("gray");
+    Mat::roi(&gray, rect).expect("roi").try_clone().expect("copy")
+}
+
+#[test]
+fn the_superpoint_runner_decodes_a_graph_of_the_published_architecture() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network = SuperPoint::load(&store, "superpoint-random.onnx", 2)
+        .expect("random-weight SuperPoint (run scripts/models/fetch.py)");
+    // Neither side a multiple of 8, so the runner pads.
+    let (width, height) = (301, 203);
+    let image = page_crop(Rect::new(1000, 700, width, height));
+    let found = network.detect(&image, None, 150).expect("detect");
+    assert!(
+        !found.points.is_empty() && found.points.len() <= 150,
+        "{} points",
+        found.points.len()
+    );
+    for p in &found.points {
+        assert!(
+            p.x >= 4.0 && p.y >= 4.0 && p.x < (width - 4) as f32 && p.y < (height - 4) as f32,
+            "{p:?}"
+        );
+        assert_eq!((p.x.fract(), p.y.fract()), (0.0, 0.0), "keypoints are pixels");
+    }
+    assert!(found.scores.windows(2).all(|w| w[0] >= w[1]), "strongest first");
+    assert_eq!(found.descriptors.len(), found.points.len() * superpoint::DESCRIPTOR_DIM);
+    for descriptor in found.descriptors.chunks(superpoint::DESCRIPTOR_DIM) {
+        let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
+    }
+    let mut left_half = Mat::new_rows_cols_with_default(height, width, core::CV_8UC1, Scalar::all(0.0)).expect("mask");
+    imgproc::rectangle(
+        &mut left_half,
+        Rect::new(0, 0, width / 2, height),
+        Scalar::all(255.0),
+        imgproc::FILLED,
+        imgproc::LINE_8,
+        0,
+    )
+    .expect("fill");
+    let masked = network.detect(&image, Some(&left_half), 150).expect("detect");
+    assert!(!masked.points.is_empty());
+    assert!(
+        masked.points.iter().all(|p| p.x < (width / 2) as f32),
+        "only where the mask is set"
+    );
+}
+
+#[test]
+fn a_graph_of_another_contract_is_refused_naming_its_file() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut wrong = SuperPoint::load(&store, "xfeat.onnx", 2).expect("XFeat model (run scripts/models/fetch.py)");
+    let message = wrong
+        .detect(&page_crop(Rect::new(0, 0, 64, 64)), None, 10)
+        .expect_err("XFeat's outputs are not SuperPoint's")
+        .to_string();
+    assert!(
+        message.contains("xfeat.onnx") && message.contains("[1, 65,"),
+        "{message}"
     );
 }

@@ -66,6 +66,7 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(LearnedMethod::xfeat_mnn()),
         Box::new(LearnedMethod::xfeat_lighterglue()),
         Box::new(LearnedMethod::disk_lightglue()),
+        Box::new(LearnedMethod::superpoint_nn()),
     ]
 }
 

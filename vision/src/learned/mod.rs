@@ -1,9 +1,11 @@
 //! Learned local features through ONNX Runtime: the networks' pre- and post-processing
-//! ([`xfeat`], [`disk`], sharing [`keypoints`]) and matching their descriptors, by mutual
+//! ([`xfeat`], [`disk`], [`superpoint`], sharing [`keypoints`] and, for the cell networks, `cells`) and matching their descriptors, by mutual
 //! nearest neighbour ([`mutual_nn`]) or by a learned matcher ([`lightglue`]).
 
+mod cells;
 pub mod disk;
 pub mod keypoints;
 pub mod lightglue;
 pub mod mutual_nn;
+pub mod superpoint;
 pub mod xfeat;

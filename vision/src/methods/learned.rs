@@ -26,6 +26,7 @@ use crate::learned::disk::{self, Disk};
 use crate::learned::keypoints::Keypoints;
 use crate::learned::lightglue::{KeypointSet, LightGlue};
 use crate::learned::mutual_nn::mutual_nearest;
+use crate::learned::superpoint::{self, SuperPoint};
 use crate::learned::xfeat::{self, XFeat};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::morphology::morph;
@@ -52,6 +53,9 @@ pub enum FeatureNetwork {
     XFeat,
     /// DISK (128-value descriptors; LightGlue).
     Disk,
+    /// SuperPoint (256-value descriptors; no matcher: SuperGlue is not built yet). Its weights
+    /// are in no registry: the user exports them (`scripts/models/export_superpoint.py`).
+    SuperPoint,
 }
 
 impl FeatureNetwork {
@@ -59,13 +63,15 @@ impl FeatureNetwork {
         match self {
             FeatureNetwork::XFeat => xfeat::MODEL_FILE,
             FeatureNetwork::Disk => disk::MODEL_FILE,
+            FeatureNetwork::SuperPoint => superpoint::MODEL_FILE,
         }
     }
 
-    fn lightglue_file(self) -> &'static str {
+    fn lightglue_file(self) -> Option<&'static str> {
         match self {
-            FeatureNetwork::XFeat => LIGHTERGLUE_FILE,
-            FeatureNetwork::Disk => DISK_LIGHTGLUE_FILE,
+            FeatureNetwork::XFeat => Some(LIGHTERGLUE_FILE),
+            FeatureNetwork::Disk => Some(DISK_LIGHTGLUE_FILE),
+            FeatureNetwork::SuperPoint => None,
         }
     }
 
@@ -73,6 +79,7 @@ impl FeatureNetwork {
         match self {
             FeatureNetwork::XFeat => xfeat::DESCRIPTOR_DIM,
             FeatureNetwork::Disk => disk::DESCRIPTOR_DIM,
+            FeatureNetwork::SuperPoint => superpoint::DESCRIPTOR_DIM,
         }
     }
 
@@ -80,6 +87,9 @@ impl FeatureNetwork {
         Ok(match self {
             FeatureNetwork::XFeat => Extractor::XFeat(XFeat::load(store, threads)?),
             FeatureNetwork::Disk => Extractor::Disk(Disk::load(store, threads)?),
+            FeatureNetwork::SuperPoint => {
+                Extractor::SuperPoint(SuperPoint::load(store, superpoint::MODEL_FILE, threads)?)
+            }
         })
     }
 }
@@ -88,6 +98,7 @@ impl FeatureNetwork {
 enum Extractor {
     XFeat(XFeat),
     Disk(Disk),
+    SuperPoint(SuperPoint),
 }
 
 impl Extractor {
@@ -95,6 +106,7 @@ impl Extractor {
         match self {
             Extractor::XFeat(network) => network.detect(gray, mask, top_k),
             Extractor::Disk(network) => network.detect(gray, mask, top_k),
+            Extractor::SuperPoint(network) => network.detect(gray, mask, top_k),
         }
     }
 }
@@ -115,6 +127,12 @@ pub struct LightGlueRefinement {
 /// Settings of a learned-feature method.
 #[derive(Debug, Clone, Serialize)]
 pub struct LearnedMethod {
+    /// The name used on the command line and in reports.
+    #[serde(skip)]
+    pub name: &'static str,
+    /// One line on what the method does.
+    #[serde(skip)]
+    pub summary: &'static str,
     /// The keypoint network.
     pub features: FeatureNetwork,
     /// Least cosine similarity of a mutual nearest neighbour pair.
@@ -156,6 +174,8 @@ impl LearnedMethod {
     /// `xfeat-mnn`: XFeat and mutual nearest neighbours only.
     pub fn xfeat_mnn() -> Self {
         Self {
+            name: "xfeat-mnn",
+            summary: "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified",
             features: FeatureNetwork::XFeat,
             min_similarity: 0.5,
             refinement: None,
@@ -181,6 +201,8 @@ impl LearnedMethod {
     /// when none verified well enough.
     pub fn xfeat_lighterglue() -> Self {
         Self {
+            name: "xfeat-lighterglue",
+            summary: "xfeat-mnn, then LighterGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             refinement: Some(LightGlueRefinement {
                 hypotheses: 3,
                 margin: 0.5,
@@ -198,6 +220,8 @@ impl LearnedMethod {
     pub fn disk_lightglue() -> Self {
         let xfeat = Self::xfeat_lighterglue();
         Self {
+            name: "disk-lightglue",
+            summary: "DISK + mutual nearest neighbour, then DISK's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             features: FeatureNetwork::Disk,
             template_scales: vec![0.5, 0.25, 0.125],
             working_scale: 0.5,
@@ -206,40 +230,37 @@ impl LearnedMethod {
         }
     }
 
-    fn model_files(&self) -> Vec<&'static str> {
-        let mut files = vec![self.features.model_file()];
-        if self.refinement.is_some() {
-            files.push(self.features.lightglue_file());
+    /// `superpoint-nn`: SuperPoint with mutual nearest neighbours, the study's SuperPoint
+    /// baseline without SuperGlue. Missing until the user exports the official weights.
+    pub fn superpoint_nn() -> Self {
+        Self {
+            name: "superpoint-nn",
+            summary: "SuperPoint (ONNX, official weights exported by the user) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified",
+            features: FeatureNetwork::SuperPoint,
+            ..Self::xfeat_mnn()
         }
-        files
+    }
+
+    /// The LightGlue file, when the method refines with one.
+    fn lightglue_file(&self) -> Result<Option<&'static str>, VisionError> {
+        match (self.refinement, self.features.lightglue_file()) {
+            (None, _) => Ok(None),
+            (Some(_), Some(file)) => Ok(Some(file)),
+            (Some(_), None) => Err(VisionError::Model {
+                path: ModelStore::in_user_cache_dir().dir().to_path_buf(),
+                problem: format!("{} has no LightGlue matcher in this build", self.name),
+            }),
+        }
     }
 }
 
 impl Matcher for LearnedMethod {
     fn name(&self) -> &'static str {
-        match (self.features, self.refinement.is_some()) {
-            (FeatureNetwork::XFeat, false) => "xfeat-mnn",
-            (FeatureNetwork::XFeat, true) => "xfeat-lighterglue",
-            (FeatureNetwork::Disk, false) => "disk-mnn",
-            (FeatureNetwork::Disk, true) => "disk-lightglue",
-        }
+        self.name
     }
 
     fn summary(&self) -> &'static str {
-        match (self.features, self.refinement.is_some()) {
-            (FeatureNetwork::XFeat, false) => {
-                "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified"
-            }
-            (FeatureNetwork::XFeat, true) => {
-                "xfeat-mnn, then LighterGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough"
-            }
-            (FeatureNetwork::Disk, false) => {
-                "DISK (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified"
-            }
-            (FeatureNetwork::Disk, true) => {
-                "DISK + mutual nearest neighbour, then DISK's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough"
-            }
-        }
+        self.summary
     }
 
     fn settings(&self) -> serde_json::Value {
@@ -247,12 +268,24 @@ impl Matcher for LearnedMethod {
     }
 
     fn missing(&self) -> Option<String> {
-        crate::onnx::runtime::installed_runtime_library().err().or_else(|| {
-            let store = ModelStore::in_user_cache_dir();
-            self.model_files()
-                .into_iter()
-                .find_map(|file| store.model_path(file).err())
-                .map(|e| e.to_string())
+        if let Err(reason) = crate::onnx::runtime::installed_runtime_library() {
+            return Some(reason);
+        }
+        let store = ModelStore::in_user_cache_dir();
+        let problem = store
+            .model_path(self.features.model_file())
+            .err()
+            .or_else(|| match self.lightglue_file() {
+                Ok(file) => file.and_then(|file| store.model_path(file).err()),
+                Err(e) => Some(e),
+            })?;
+        Some(match (self.features, &problem) {
+            (FeatureNetwork::SuperPoint, VisionError::ModelMissing { path, .. }) => format!(
+                "{} is not installed: no registry has SuperPoint's weights; export the official checkpoint with scripts/models/export_superpoint.py --checkpoint superpoint_v1.pth {}",
+                path.display(),
+                path.display()
+            ),
+            _ => problem.to_string(),
         })
     }
 
@@ -280,15 +313,8 @@ impl Matcher for LearnedMethod {
             });
         }
         let matcher = self
-            .refinement
-            .map(|_| {
-                LightGlue::load(
-                    &store,
-                    self.features.lightglue_file(),
-                    self.features.descriptor_dim(),
-                    self.threads,
-                )
-            })
+            .lightglue_file()?
+            .map(|file| LightGlue::load(&store, file, self.features.descriptor_dim(), self.threads))
             .transpose()?;
         Ok(Box::new(LearnedIndex {
             method: self.clone(),

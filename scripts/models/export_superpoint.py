@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""Exports SuperPoint (DeTone, Malisiewicz and Rabinovich, CVPRW 2018) to the ONNX contract
+that Folio's ``superpoint`` runner reads, and saves a sample for ``check_export.py``.
+
+No registry holds SuperPoint's weights. With the official checkpoint (Magic Leap's
+``superpoint_v1.pth``, from the SuperGlue or SuperPoint repositories, under their licence) this
+writes the model a user can put in the model store as ``superpoint.onnx``. Without one,
+``--random-weights SEED`` builds the same architecture with seeded random weights: the set-up
+does that to test the runner (shapes, coordinate scaling, masks), never to match anything.
+
+    export_superpoint.py (--checkpoint superpoint_v1.pth | --random-weights SEED) OUT.onnx
+
+The architecture is the published one, built here (it is small): a VGG-style encoder of eight
+3×3 convolutions (64, 64, 64, 64, 128, 128, 128, 128 channels, ReLU, 2×2 max pooling after the
+2nd, 4th and 6th) and two heads on the 1/8 map, each a 3×3 convolution to 256 channels with ReLU
+and a 1×1 convolution: 65 keypoint logits (an 8×8 cell and "no keypoint") and 256 descriptor
+channels. Layer names follow the official checkpoint (``conv1a`` ... ``convDb``).
+
+The graph takes ``image`` [1, 1, H, W] (gray in [0, 1]; H and W multiples of 8) and gives
+``keypoint_logits`` [1, 65, H/8, W/8] and ``descriptors`` [1, 256, H/8, W/8] (raw: the runner
+normalises them), dynamic in H and W.
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+ENCODER = [("conv1a", 1, 64), ("conv1b", 64, 64), ("conv2a", 64, 64), ("conv2b", 64, 64),
+           ("conv3a", 64, 128), ("conv3b", 128, 128), ("conv4a", 128, 128), ("conv4b", 128, 128)]
+POOL_AFTER = {"conv1b", "conv2b", "conv3b"}
+
+
+class SuperPoint(nn.Module):
+    def __init__(self):
+        super().__init__()
+        for name, cin, cout in ENCODER:
+            setattr(self, name, nn.Conv2d(cin, cout, 3, padding=1))
+        self.convPa = nn.Conv2d(128, 256, 3, padding=1)
+        self.convPb = nn.Conv2d(256, 65, 1)
+        self.convDa = nn.Conv2d(128, 256, 3, padding=1)
+        self.convDb = nn.Conv2d(256, 256, 1)
+
+    def forward(self, image):
+        x = image
+        for name, _, _ in ENCODER:
+            x = torch.relu(getattr(self, name)(x))
+            if name in POOL_AFTER:
+                x = torch.max_pool2d(x, 2, 2)
+        logits = self.convPb(torch.relu(self.convPa(x)))
+        descriptors = self.convDb(torch.relu(self.convDa(x)))
+        return logits, descriptors
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help="the official superpoint_v1.pth")
+    source.add_argument("--random-weights", type=int, metavar="SEED", help="seeded random weights, for tests")
+    parser.add_argument("out", type=Path)
+    args = parser.parse_args()
+    torch.manual_seed(args.random_weights or 0)
+    model = SuperPoint()
+    if args.checkpoint is not None:
+        state = torch.load(args.checkpoint, map_location="cpu")
+        model.load_state_dict(state)  # strict: every layer of the published net, nothing else
+    model.eval()
+    partial = args.out.with_name(args.out.name + ".partial")
+    torch.onnx.export(
+        model,
+        torch.rand(1, 1, 240, 320),
+        str(partial),
+        input_names=["image"],
+        output_names=["keypoint_logits", "descriptors"],
+        dynamic_axes={name: {2: "h", 3: "w"} for name in ["image", "keypoint_logits", "descriptors"]},
+        opset_version=17,
+    )
+    # The check runs at another size than the trace, so that a size baked in would show.
+    example = torch.rand(1, 1, 184, 264, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        logits, descriptors = model(example)
+    np.savez(args.out.with_suffix(".check.npz"), image=example.numpy(), keypoint_logits=logits.numpy(),
+             descriptors=descriptors.numpy())
+    partial.rename(args.out)
+    print(f"export_superpoint: wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
