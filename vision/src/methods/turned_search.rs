@@ -1,8 +1,8 @@
 //! What the learned methods share, as none of their networks is rotation-invariant: the
-//! fragment prepared once (torn edge eroded, small fragments enlarged), then shown to the
-//! network turned by one angle after another; each turn's correspondences are fitted and every
-//! hypothesis verified against the template's pixels, the best-verified pose winning and a
-//! good enough one ending the search.
+//! fragment is prepared once (torn edge eroded, resized to the working scale or enlarged when
+//! small), then shown to the network turned by one angle after another; each turn's
+//! correspondences are fitted and every hypothesis verified against the template's pixels, the
+//! best-verified pose winning and a good enough one ending the search.
 
 use crate::features::resize_by;
 use crate::morphology::morph;
