@@ -5,7 +5,8 @@
 //!   other angles too, within XFeat's tolerance of about 20 degrees;
 //! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's, match a crop of a page to a
 //!   larger crop around it at the true offset;
-//! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`;
+//! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`,
+//!   and `cascade-disk` more very strongly damaged, shrunken ones than `cascade`;
 //! - the SuperPoint runner decodes a graph of the published architecture (random weights, as
 //!   no registry has the real ones): coordinates, border, mask, descriptors, wrong graphs.
 
@@ -33,17 +34,24 @@ fn references() -> PathBuf {
 }
 
 fn two_documents_config(methods: &[&str], level: DamageLevel, experiment: Experiment) -> BenchConfig {
-    let documents = select_documents(
-        discover_documents(&references()).expect("discover"),
-        &["aitzgorri".into(), "form".into()],
-    )
-    .expect("select");
+    config(&["aitzgorri", "form"], 2, methods, level, experiment)
+}
+
+fn config(
+    documents: &[&str],
+    fragments_per_document: usize,
+    methods: &[&str],
+    level: DamageLevel,
+    experiment: Experiment,
+) -> BenchConfig {
+    let names: Vec<String> = documents.iter().map(|d| d.to_string()).collect();
+    let documents = select_documents(discover_documents(&references()).expect("discover"), &names).expect("select");
     BenchConfig {
         documents,
         methods: methods.iter().map(|m| m.to_string()).collect(),
         levels: vec![level],
         experiments: vec![experiment],
-        fragments_per_document: 2,
+        fragments_per_document,
         seed: 2026,
         template_px: 1600,
         tear: TearParams::default(),
@@ -167,6 +175,25 @@ fn lighterglue_locates_more_strongly_damaged_shrunken_fragments_than_mutual_near
         lighterglue > mnn,
         "xfeat-lighterglue {lighterglue} Good, xfeat-mnn {mnn}"
     );
+}
+
+#[test]
+fn disk_lightglue_places_shrunken_very_strongly_damaged_fragments_that_cascade_cannot() {
+    let config = config(
+        &["letter-1882"],
+        1,
+        &["cascade", "cascade-disk"],
+        DamageLevel::VeryStrong,
+        Experiment::Scale,
+    );
+    let run = run_bench(&config, &FeatureCache::disabled(), &|_| {}).expect("bench (is the DISK model installed?)");
+    assert!(run.trials.iter().all(|t| t.error.is_none()), "no trial errors");
+    let (cascade, staged) = (
+        good_count(&run.trials, "cascade"),
+        good_count(&run.trials, "cascade-disk"),
+    );
+    // Measured: 2 more of the 10 scales Good.
+    assert!(staged > cascade, "cascade-disk {staged} Good, cascade {cascade}");
 }
 
 fn page_crop(rect: Rect) -> Mat {

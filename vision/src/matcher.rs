@@ -2,6 +2,7 @@
 //! name, so that `folio locate --method NAME` and a benchmark row are the same thing.
 
 use crate::cache::FeatureCache;
+use crate::methods::staged::Staged;
 use crate::methods::{learned::LearnedMethod, robust_sift::RobustSift, sift_nn::SiftNearestNeighbour};
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
@@ -67,6 +68,12 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(LearnedMethod::xfeat_lighterglue()),
         Box::new(LearnedMethod::disk_lightglue()),
         Box::new(LearnedMethod::superpoint_nn()),
+        Box::new(Staged::new(
+            "cascade-disk",
+            "cascade, then disk-lightglue for the fragments cascade cannot verify",
+            Box::new(RobustSift::cascade()),
+            Box::new(LearnedMethod::disk_lightglue()),
+        )),
     ]
 }
 

@@ -3,4 +3,5 @@
 pub mod learned;
 pub mod robust_sift;
 pub mod sift_nn;
+pub mod staged;
 mod turned_search;
