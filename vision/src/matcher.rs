@@ -7,6 +7,7 @@ use crate::methods::{learned::LearnedMethod, robust_sift::RobustSift, sift_nn::S
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::MatTraitConst;
+use std::sync::Arc;
 
 /// The method `folio locate` uses when none is named.
 pub const DEFAULT_METHOD: &str = "cascade";
@@ -72,7 +73,7 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
             "cascade-disk",
             "cascade, then disk-lightglue for the fragments cascade cannot verify",
             Box::new(RobustSift::cascade()),
-            Box::new(LearnedMethod::disk_lightglue()),
+            Arc::new(LearnedMethod::disk_lightglue()),
         )),
     ]
 }
