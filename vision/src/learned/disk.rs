@@ -9,11 +9,10 @@
 //! multiple of 16 by replicating the edge where kornia pads with zeros.
 
 use super::keypoints::{is_local_max, padded_input, strongest, unit_length, Keypoints};
-use crate::onnx::{model_error, Graph, ModelStore};
+use crate::onnx::{contiguous, Graph, ModelStore};
 use crate::VisionError;
 use opencv::core::{Mat, Point2f};
 use opencv::prelude::*;
-use ort::value::TensorRef;
 
 /// The model file in the store.
 pub const MODEL_FILE: &str = "disk.onnx";
@@ -40,49 +39,42 @@ impl Disk {
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
         let (input, padded_w, padded_h) = padded_input(gray, 16, 3)?;
-        let (session, path) = self.graph.parts();
-        let error = model_error(path);
-        let outputs = session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
-            .map_err(&error)?;
-        let heatmap = outputs[0].try_extract_array::<f32>().map_err(&error)?;
-        let descriptors = outputs[1].try_extract_array::<f32>().map_err(&error)?;
-        let (heatmap, descriptors) = match (heatmap.as_slice(), descriptors.as_slice()) {
-            (Some(h), Some(d)) if h.len() == padded_w * padded_h && d.len() == DESCRIPTOR_DIM * h.len() => (h, d),
-            _ => {
-                return Err(VisionError::Model {
-                    path: path.to_path_buf(),
-                    problem: format!(
-                        "unexpected outputs {:?} and {:?} for a {padded_w}×{padded_h} input",
-                        heatmap.shape(),
-                        descriptors.shape()
-                    ),
-                })
-            }
-        };
         let mask_px = mask.map(|m| m.data_bytes()).transpose()?;
-        let mut candidates = Vec::new();
-        for y in 0..height {
-            for x in 0..width {
-                if mask_px.is_some_and(|m| m[y * width + x] == 0) {
-                    continue;
-                }
-                let value = heatmap[y * padded_w + x];
-                if value > 0.0 && is_local_max(heatmap, (padded_w, padded_h), (x, y), NMS_SIDE) {
-                    candidates.push((value, x, y));
+        self.graph.run_image(&input, |outputs| {
+            let unexpected = || {
+                let shapes: Vec<&[usize]> = outputs.iter().map(|o| o.shape()).collect();
+                format!("unexpected outputs {shapes:?} for a {padded_w}×{padded_h} input")
+            };
+            let [heatmap, descriptors] = outputs else {
+                return Err(unexpected());
+            };
+            let (heatmap, descriptors) = (contiguous(heatmap)?, contiguous(descriptors)?);
+            if heatmap.len() != padded_w * padded_h || descriptors.len() != DESCRIPTOR_DIM * heatmap.len() {
+                return Err(unexpected());
+            }
+            let mut candidates = Vec::new();
+            for y in 0..height {
+                for x in 0..width {
+                    if mask_px.is_some_and(|m| m[y * width + x] == 0) {
+                        continue;
+                    }
+                    let value = heatmap[y * padded_w + x];
+                    if value > 0.0 && is_local_max(heatmap, (padded_w, padded_h), (x, y), NMS_SIDE) {
+                        candidates.push((value, x, y));
+                    }
                 }
             }
-        }
-        let plane = padded_w * padded_h;
-        let mut keypoints = Keypoints::default();
-        for (score, x, y) in strongest(candidates, top_k) {
-            let descriptor = (0..DESCRIPTOR_DIM)
-                .map(|c| descriptors[c * plane + y * padded_w + x])
-                .collect();
-            keypoints.points.push(Point2f::new(x as f32, y as f32));
-            keypoints.scores.push(score);
-            keypoints.descriptors.extend(unit_length(descriptor));
-        }
-        Ok(keypoints)
+            let plane = padded_w * padded_h;
+            let mut keypoints = Keypoints::default();
+            for (score, x, y) in strongest(candidates, top_k) {
+                let descriptor = (0..DESCRIPTOR_DIM)
+                    .map(|c| descriptors[c * plane + y * padded_w + x])
+                    .collect();
+                keypoints.points.push(Point2f::new(x as f32, y as f32));
+                keypoints.scores.push(score);
+                keypoints.descriptors.extend(unit_length(descriptor));
+            }
+            Ok(keypoints)
+        })
     }
 }

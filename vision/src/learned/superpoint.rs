@@ -14,11 +14,10 @@
 
 use super::cells::{decode_cells, CellDecoding, CellOutputs};
 use super::keypoints::{padded_input, Keypoints};
-use crate::onnx::{model_error, Graph, ModelStore};
+use crate::onnx::{contiguous, Graph, ModelStore};
 use crate::VisionError;
 use opencv::core::Mat;
 use opencv::prelude::*;
-use ort::value::TensorRef;
 
 /// The model file in the store (the official weights, exported by the user).
 pub const MODEL_FILE: &str = "superpoint.onnx";
@@ -49,36 +48,29 @@ impl SuperPoint {
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
         let (input, padded_w, padded_h) = padded_input(gray, 8, 1)?;
-        let (session, path) = self.graph.parts();
-        let error = model_error(path);
-        let outputs = session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
-            .map_err(&error)?;
-        let logits = outputs[0].try_extract_array::<f32>().map_err(&error)?;
-        let descriptors = outputs[1].try_extract_array::<f32>().map_err(&error)?;
         let cells = (padded_w / 8, padded_h / 8);
-        if logits.shape() != [1, 65, cells.1, cells.0] || descriptors.shape() != [1, DESCRIPTOR_DIM, cells.1, cells.0] {
-            return Err(VisionError::Model {
-                path: path.to_path_buf(),
-                problem: format!(
-                    "outputs of shape {:?} and {:?} for a {padded_w}×{padded_h} input; expected [1, 65, {h}, {w}] and [1, {DESCRIPTOR_DIM}, {h}, {w}]",
-                    logits.shape(),
-                    descriptors.shape(),
-                    h = cells.1,
-                    w = cells.0,
-                ),
-            });
-        }
-        let logits: Vec<f32> = logits.iter().copied().collect();
-        let feats: Vec<f32> = descriptors.iter().copied().collect();
-        let outputs = CellOutputs {
-            logits: &logits,
-            feats: &feats,
-            feature_dim: DESCRIPTOR_DIM,
-            reliability: None,
-            cells,
-        };
         let mask_px = mask.map(|m| m.data_bytes()).transpose()?;
-        Ok(decode_cells(&outputs, &DECODING, mask_px, (width, height), top_k))
+        self.graph.run_image(&input, |outputs| {
+            let shapes: Vec<&[usize]> = outputs.iter().map(|o| o.shape()).collect();
+            let expected: [&[usize]; 2] = [&[1, 65, cells.1, cells.0], &[1, DESCRIPTOR_DIM, cells.1, cells.0]];
+            let [logits, descriptors] = outputs else {
+                return Err(wrong_outputs(&shapes, &expected, (padded_w, padded_h)));
+            };
+            if shapes != expected {
+                return Err(wrong_outputs(&shapes, &expected, (padded_w, padded_h)));
+            }
+            let outputs = CellOutputs {
+                logits: contiguous(logits)?,
+                feats: contiguous(descriptors)?,
+                feature_dim: DESCRIPTOR_DIM,
+                reliability: None,
+                cells,
+            };
+            Ok(decode_cells(&outputs, &DECODING, mask_px, (width, height), top_k))
+        })
     }
+}
+
+fn wrong_outputs(shapes: &[&[usize]], expected: &[&[usize]], (width, height): (usize, usize)) -> String {
+    format!("outputs of shape {shapes:?} for a {width}×{height} input; expected {expected:?}")
 }

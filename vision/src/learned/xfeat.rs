@@ -11,11 +11,10 @@
 
 use super::cells::{decode_cells, CellDecoding, CellOutputs};
 use super::keypoints::{padded_input, Keypoints};
-use crate::onnx::{model_error, Graph, ModelStore};
+use crate::onnx::{contiguous, Graph, ModelStore};
 use crate::VisionError;
 use opencv::core::Mat;
 use opencv::prelude::*;
-use ort::value::TensorRef;
 
 /// The model file in the store.
 pub const MODEL_FILE: &str = "xfeat.onnx";
@@ -44,46 +43,34 @@ impl XFeat {
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
         let (input, padded_w, padded_h) = padded_input(gray, 32, 1)?;
-        let (session, path) = self.graph.parts();
-        let error = model_error(path);
-        let outputs = session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
-            .map_err(&error)?;
-        let feats = outputs[0].try_extract_array::<f32>().map_err(&error)?;
-        let logits = outputs[1].try_extract_array::<f32>().map_err(&error)?;
-        let reliability = outputs[2].try_extract_array::<f32>().map_err(&error)?;
         let (cells_w, cells_h) = (padded_w / 8, padded_h / 8);
-        let expected = [1, 65, cells_h, cells_w];
-        if logits.shape() != expected
-            || feats.shape() != [1, DESCRIPTOR_DIM, cells_h, cells_w]
-            || reliability.shape() != [1, 1, cells_h, cells_w]
-        {
-            return Err(VisionError::Model {
-                path: path.to_path_buf(),
-                problem: format!(
-                    "unexpected output shapes {:?}, {:?}, {:?}",
-                    feats.shape(),
-                    logits.shape(),
-                    reliability.shape()
-                ),
-            });
-        }
-        let logits: Vec<f32> = logits.iter().copied().collect();
-        let reliability: Vec<f32> = reliability.iter().copied().collect();
-        let feats: Vec<f32> = feats.iter().copied().collect();
-        let outputs = CellOutputs {
-            logits: &logits,
-            feats: &feats,
-            feature_dim: DESCRIPTOR_DIM,
-            reliability: Some(&reliability),
-            cells: (cells_w, cells_h),
-        };
         let decoding = CellDecoding {
             threshold: DETECTION_THRESHOLD,
             nms_side: NMS_SIDE,
             border_px: 0,
         };
         let mask_px = mask.map(|m| m.data_bytes()).transpose()?;
-        Ok(decode_cells(&outputs, &decoding, mask_px, (width, height), top_k))
+        self.graph.run_image(&input, |outputs| {
+            let shapes: Vec<&[usize]> = outputs.iter().map(|o| o.shape()).collect();
+            let expected: [&[usize]; 3] = [
+                &[1, DESCRIPTOR_DIM, cells_h, cells_w],
+                &[1, 65, cells_h, cells_w],
+                &[1, 1, cells_h, cells_w],
+            ];
+            let [feats, logits, reliability] = outputs else {
+                return Err(format!("unexpected output shapes {shapes:?}"));
+            };
+            if shapes != expected {
+                return Err(format!("unexpected output shapes {shapes:?}"));
+            }
+            let outputs = CellOutputs {
+                logits: contiguous(logits)?,
+                feats: contiguous(feats)?,
+                feature_dim: DESCRIPTOR_DIM,
+                reliability: Some(contiguous(reliability)?),
+                cells: (cells_w, cells_h),
+            };
+            Ok(decode_cells(&outputs, &decoding, mask_px, (width, height), top_k))
+        })
     }
 }

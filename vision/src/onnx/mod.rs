@@ -7,7 +7,7 @@ pub mod graph;
 pub mod runtime;
 pub mod store;
 
-pub use graph::{model_error, Graph};
+pub use graph::{contiguous, model_error, Graph};
 pub use store::ModelStore;
 
 /// The command that installs ONNX Runtime and the models, named in every "missing" error.

@@ -3,13 +3,12 @@
 //! by its maximum, then ImageNet mean and deviation per RGB channel), and the first output (the
 //! fused saliency map) is stretched to [0, 1] and resized back to the frame.
 
-use crate::onnx::{model_error, Graph, ModelStore};
+use crate::onnx::{Graph, ModelStore};
 use crate::VisionError;
 use ndarray::Array4;
 use opencv::core::{Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
-use ort::value::TensorRef;
 
 /// The networks' input side in pixels.
 const INPUT_SIDE: i32 = 320;
@@ -52,13 +51,10 @@ impl U2Net {
     /// [0, 1], at the image's size.
     pub fn foreground(&mut self, image: &Mat) -> Result<Mat, VisionError> {
         let input = network_input(image)?;
-        let (session, path) = self.graph.parts();
-        let error = model_error(path);
-        let outputs = session
-            .run(ort::inputs![TensorRef::from_array_view(&input).map_err(&error)?])
-            .map_err(&error)?;
-        let saliency = outputs[0].try_extract_array::<f32>().map_err(&error)?;
-        let values: Vec<f32> = saliency.iter().copied().collect();
+        let values: Vec<f32> = self.graph.run_image(&input, |outputs| match outputs.first() {
+            Some(saliency) => Ok(saliency.iter().copied().collect()),
+            None => Err("the network has no output".to_string()),
+        })?;
         if values.len() != (INPUT_SIDE * INPUT_SIDE) as usize {
             return Err(VisionError::Segment {
                 problem: format!("the network returned {} values, expected 320×320", values.len()),
