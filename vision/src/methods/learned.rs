@@ -35,7 +35,7 @@ use crate::pose_fit::RansacParams;
 use crate::verify::VerificationPyramid;
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::{Located, Similarity2};
-use opencv::core::{self, Mat, Point2f, Scalar};
+use opencv::core::{self, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
@@ -321,7 +321,7 @@ impl Matcher for LearnedMethod {
             network,
             matcher,
             template: pooled,
-            gray: template.gray.clone(),
+            gray: template.gray.try_clone()?,
             pyramid: VerificationPyramid::build(&template.gray)?,
             size: template.size(),
         }))
@@ -373,12 +373,13 @@ impl TemplateIndex for LearnedIndex {
                 method.features.descriptor_dim(),
                 method.min_similarity,
             )?;
-            let src: Vec<Point2f> = pairs
-                .iter()
-                .map(|p| map_point(&turned.fragment_t_turned, found.points[p.a]))
-                .collect();
-            let dst: Vec<Point2f> = pairs.iter().map(|p| template.points[p.b]).collect();
-            if search.consider(&src, &dst, &method.ransac, method.max_hypotheses)? {
+            if search.consider_pairs(
+                &pairs,
+                |a| map_point(&turned.fragment_t_turned, found.points[a]),
+                |b| template.points[b],
+                &method.ransac,
+                method.max_hypotheses,
+            )? {
                 break;
             }
         }
@@ -403,15 +404,13 @@ impl TemplateIndex for LearnedIndex {
                     },
                     refinement.min_probability,
                 )?;
-                let src: Vec<Point2f> = pairs
-                    .iter()
-                    .map(|p| map_point(&fragment_view.fragment_t_turned, fragment_keypoints.points[p.a]))
-                    .collect();
-                let dst: Vec<Point2f> = pairs
-                    .iter()
-                    .map(|p| map_point(&view.template_t_view, view_keypoints.points[p.b]))
-                    .collect();
-                if search.consider(&src, &dst, &method.ransac, method.max_hypotheses)? {
+                if search.consider_pairs(
+                    &pairs,
+                    |a| map_point(&fragment_view.fragment_t_turned, fragment_keypoints.points[a]),
+                    |b| map_point(&view.template_t_view, view_keypoints.points[b]),
+                    &method.ransac,
+                    method.max_hypotheses,
+                )? {
                     break;
                 }
             }

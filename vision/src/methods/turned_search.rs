@@ -5,6 +5,7 @@
 //! best-verified pose winning and a good enough one ending the search.
 
 use crate::features::resize_by;
+use crate::learned::mutual_nn::Pair;
 use crate::morphology::morph;
 use crate::pose_fit::{fit_hypotheses, RansacParams};
 use crate::verify::VerificationPyramid;
@@ -105,18 +106,22 @@ impl<'a> PoseSearch<'a> {
         }
     }
 
-    /// Fits up to `max_hypotheses` poses to the correspondences (fragment pixels `src`,
-    /// template pixels `dst`) and verifies each. Returns whether the search is done.
-    pub fn consider(
+    /// Fits up to `max_hypotheses` poses to the matched `pairs` and verifies each; a pair's
+    /// first point is placed in fragment pixels by `fragment_point`, its second in template
+    /// pixels by `template_point`. Returns whether the search is done.
+    pub fn consider_pairs(
         &mut self,
-        src: &[Point2f],
-        dst: &[Point2f],
+        pairs: &[Pair],
+        fragment_point: impl Fn(usize) -> Point2f,
+        template_point: impl Fn(usize) -> Point2f,
         ransac: &RansacParams,
         max_hypotheses: usize,
     ) -> Result<bool, VisionError> {
+        let src: Vec<Point2f> = pairs.iter().map(|p| fragment_point(p.a)).collect();
+        let dst: Vec<Point2f> = pairs.iter().map(|p| template_point(p.b)).collect();
         let (fragment, pyramid, good_enough) = (self.fragment, self.pyramid, self.good_enough);
         let (best, verified) = (&mut self.best, &mut self.verified);
-        fit_hypotheses(src, dst, ransac, max_hypotheses, |fit| {
+        fit_hypotheses(&src, &dst, ransac, max_hypotheses, |fit| {
             let verification = pyramid.score(&fragment.gray, &fragment.mask, &fit.pose)?;
             let candidate = Located {
                 pose: fit.pose,
