@@ -26,9 +26,9 @@ import re
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 from kornia.feature.lightglue import LightGlue
+from onnx_export import export_with_check
 
 # The configuration each extractor's matcher was trained with, and where its weights are.
 FEATURES = {
@@ -131,25 +131,16 @@ def main():
     export_friendly_tensor_methods()
     model, dim = load_matcher(features, package_dir)
     names = ["keypoints0", "keypoints1", "descriptors0", "descriptors1"]
-    partial = out.with_name(out.name + ".partial")
-    torch.onnx.export(
+    export_with_check(
         model,
         sample_inputs(300, 400, dim),
-        str(partial),
-        input_names=names,
-        output_names=["log_assignment"],
-        dynamic_axes={"keypoints0": {1: "m"}, "descriptors0": {1: "m"},
-                      "keypoints1": {1: "n"}, "descriptors1": {1: "n"},
-                      "log_assignment": {1: "m1", 2: "n1"}},
-        opset_version=17,
+        sample_inputs(157, 263, dim),
+        names,
+        ["log_assignment"],
+        {"keypoints0": {1: "m"}, "descriptors0": {1: "m"}, "keypoints1": {1: "n"}, "descriptors1": {1: "n"},
+         "log_assignment": {1: "m1", 2: "n1"}},
+        out,
     )
-    # The check runs at other sizes than the trace, so that a size baked in would show.
-    check = sample_inputs(157, 263, dim)
-    with torch.no_grad():
-        reference = model(*check).numpy()
-    np.savez(out.with_suffix(".check.npz"), log_assignment=reference,
-             **{name: value.numpy() for name, value in zip(names, check)})
-    partial.rename(out)
     print(f"export_lightglue: wrote {out}")
 
 

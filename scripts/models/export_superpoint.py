@@ -24,8 +24,8 @@ normalises them), dynamic in H and W.
 import argparse
 from pathlib import Path
 
-import numpy as np
 import torch
+from onnx_export import export_with_check
 from torch import nn
 
 ENCODER = [("conv1a", 1, 64), ("conv1b", 64, 64), ("conv2a", 64, 64), ("conv2b", 64, 64),
@@ -67,23 +67,11 @@ def main():
         state = torch.load(args.checkpoint, map_location="cpu")
         model.load_state_dict(state)  # strict: every layer of the published net, nothing else
     model.eval()
-    partial = args.out.with_name(args.out.name + ".partial")
-    torch.onnx.export(
-        model,
-        torch.rand(1, 1, 240, 320),
-        str(partial),
-        input_names=["image"],
-        output_names=["keypoint_logits", "descriptors"],
-        dynamic_axes={name: {2: "h", 3: "w"} for name in ["image", "keypoint_logits", "descriptors"]},
-        opset_version=17,
-    )
-    # The check runs at another size than the trace, so that a size baked in would show.
-    example = torch.rand(1, 1, 184, 264, generator=torch.Generator().manual_seed(1))
-    with torch.no_grad():
-        logits, descriptors = model(example)
-    np.savez(args.out.with_suffix(".check.npz"), image=example.numpy(), keypoint_logits=logits.numpy(),
-             descriptors=descriptors.numpy())
-    partial.rename(args.out)
+    outputs = ["keypoint_logits", "descriptors"]
+    trace = torch.rand(1, 1, 240, 320)
+    check = torch.rand(1, 1, 184, 264, generator=torch.Generator().manual_seed(1))
+    export_with_check(model, (trace,), (check,), ["image"], outputs,
+                      {name: {2: "h", 3: "w"} for name in ["image", *outputs]}, args.out)
     print(f"export_superpoint: wrote {args.out}")
 
 

@@ -18,8 +18,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
+from onnx_export import export_with_check
 
 
 def load_model(package_dir):
@@ -50,20 +50,9 @@ def main():
     model = load_model(package_dir)
     torch.manual_seed(0)
     example = torch.rand(1, 1, 480, 640)
-    partial = out.with_name(out.name + ".partial")
-    torch.onnx.export(
-        model,
-        example,
-        str(partial),
-        input_names=["image"],
-        output_names=["feats", "keypoint_logits", "reliability"],
-        dynamic_axes={name: {2: "h", 3: "w"} for name in ["image", "feats", "keypoint_logits", "reliability"]},
-        opset_version=17,
-    )
-    with torch.no_grad():
-        reference = [t.numpy() for t in model(example)]
-    np.savez(out.with_suffix(".check.npz"), image=example.numpy(), feats=reference[0], keypoint_logits=reference[1], reliability=reference[2])
-    partial.rename(out)
+    outputs = ["feats", "keypoint_logits", "reliability"]
+    export_with_check(model, (example,), (example,), ["image"], outputs,
+                      {name: {2: "h", 3: "w"} for name in ["image", *outputs]}, out)
     print(f"export_xfeat: wrote {out}")
 
 

@@ -1,0 +1,25 @@
+"""What every export script does once its model is built: trace it to ONNX (opset 17, named and
+dynamic axes), run it in PyTorch on a check sample, and save that sample with PyTorch's
+outputs beside the model (``MODEL.check.npz``) for ``check_export.py``. The model file appears
+only when it is whole (written as ``.partial``, then renamed).
+"""
+
+import numpy as np
+import torch
+
+
+def export_with_check(model, trace_inputs, check_inputs, input_names, output_names, dynamic_axes, out):
+    """Exports `model` traced on `trace_inputs` (a tuple) to `out` and saves `check_inputs`
+    with the model's outputs on them. Checking at other sizes than the trace shows a size
+    baked into the graph."""
+    partial = out.with_name(out.name + ".partial")
+    torch.onnx.export(model, trace_inputs, str(partial), input_names=input_names, output_names=output_names,
+                      dynamic_axes=dynamic_axes, opset_version=17)
+    with torch.no_grad():
+        reference = model(*check_inputs)
+    if isinstance(reference, torch.Tensor):
+        reference = (reference,)
+    sample = {name: value.numpy() for name, value in zip(input_names, check_inputs)}
+    sample.update({name: value.numpy() for name, value in zip(output_names, reference)})
+    np.savez(out.with_suffix(".check.npz"), **sample)
+    partial.rename(out)
