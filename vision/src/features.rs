@@ -152,6 +152,24 @@ pub fn resize_by(image: &Mat, factor: f64) -> Result<Mat, VisionError> {
     Ok(out)
 }
 
+/// A fragment's image and its mask resized together by `factor`: the image as [`resize_by`]
+/// does, the mask by nearest neighbour so that it stays binary.
+pub fn resize_with_mask(image: Mat, mask: &Mat, factor: f64) -> Result<(Mat, Mat), VisionError> {
+    if factor == 1.0 {
+        return Ok((image, mask.try_clone()?));
+    }
+    let mut resized_mask = Mat::default();
+    imgproc::resize(
+        mask,
+        &mut resized_mask,
+        core::Size::new(0, 0),
+        factor,
+        factor,
+        imgproc::INTER_NEAREST,
+    )?;
+    Ok((resize_by(&image, factor)?, resized_mask))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

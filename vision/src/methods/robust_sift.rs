@@ -14,7 +14,7 @@
 
 use crate::cache::FeatureCache;
 use crate::dense::{DenseSearchParams, ScaleLadder};
-use crate::features::{extract_sift, resize_by, Features, SiftParams};
+use crate::features::{extract_sift, resize_by, resize_with_mask, Features, SiftParams};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::matching::{all_neighbours, ratio_test, Correspondence, DescriptorIndex, NeighbourSearch};
 use crate::morphology::morph;
@@ -407,20 +407,7 @@ fn fragment_features(fragment: &FragmentImage, stage: &Stage) -> Result<Features
     } else {
         1.0
     };
-    let (image, mask) = if factor != 1.0 {
-        let mut mask = Mat::default();
-        imgproc::resize(
-            &fragment.mask,
-            &mut mask,
-            core::Size::new(0, 0),
-            factor,
-            factor,
-            imgproc::INTER_NEAREST,
-        )?;
-        (resize_by(&filled, factor)?, mask)
-    } else {
-        (filled, fragment.mask.try_clone()?)
-    };
+    let (image, mask) = resize_with_mask(filled, &fragment.mask, factor)?;
     let mut distance = Mat::default();
     imgproc::distance_transform(&mask, &mut distance, imgproc::DIST_L2, 3, core::CV_32F)?;
     let features = extract_sift(&image, &mask, &stage.sift)?;

@@ -4,7 +4,7 @@
 //! correspondences are fitted and every hypothesis verified against the template's pixels, the
 //! best-verified pose winning and a good enough one ending the search.
 
-use crate::features::resize_by;
+use crate::features::resize_with_mask;
 use crate::learned::mutual_nn::Pair;
 use crate::morphology::morph;
 use crate::pose_fit::{fit_hypotheses, RansacParams};
@@ -47,20 +47,7 @@ impl PreparedFragment {
         let inner = morph(&fragment.mask, imgproc::MORPH_ERODE, edge_margin_px)?;
         let side_px = f64::from(fragment.area_px()?).sqrt();
         let enlarge = (min_side_px / side_px.max(1.0)).clamp(working_scale.min(4.0), 4.0);
-        let (image, mask) = if enlarge != 1.0 {
-            let mut mask = Mat::default();
-            imgproc::resize(
-                &inner,
-                &mut mask,
-                Size::new(0, 0),
-                enlarge,
-                enlarge,
-                imgproc::INTER_NEAREST,
-            )?;
-            (resize_by(&filled, enlarge)?, mask)
-        } else {
-            (filled, inner)
-        };
+        let (image, mask) = resize_with_mask(filled, &inner, enlarge)?;
         let enlarged_t_fragment = Similarity2::resize_map(
             (fragment.gray.cols(), fragment.gray.rows()),
             (image.cols(), image.rows()),
