@@ -55,17 +55,23 @@ fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
     let store = dir.path().join("models");
     std::fs::create_dir_all(&store).unwrap();
-    // The keypoint network is there (never loaded: the method is missing), its matcher is not.
+    // The keypoint network is there (never loaded: the method is missing), its matcher is not;
+    // ALIKED's dense graph is there, its descriptor head is not.
     std::fs::write(store.join("xfeat.onnx"), b"present").unwrap();
+    std::fs::write(store.join("aliked-n16rot.onnx"), b"present").unwrap();
     let (summary, _) = bench_with_store(
         &store,
-        "sift-bf,xfeat-lighterglue,disk-lightglue,superpoint-nn",
+        "sift-bf,xfeat-lighterglue,disk-lightglue,aliked-lightglue,cascade-aliked,superpoint-nn",
         dir.path(),
     );
     let lighterglue = summary["missing"]["xfeat-lighterglue"].as_str().unwrap();
     assert!(lighterglue.contains("xfeat-lighterglue.onnx"), "{lighterglue}");
     let disk = summary["missing"]["disk-lightglue"].as_str().unwrap();
     assert!(disk.contains("disk.onnx"), "{disk}");
+    for method in ["aliked-lightglue", "cascade-aliked"] {
+        let aliked = summary["missing"][method].as_str().unwrap();
+        assert!(aliked.contains("aliked-n16rot-descriptors.onnx"), "{method}: {aliked}");
+    }
     // No registry has SuperPoint's weights: the reason says how to export the official ones.
     let superpoint = summary["missing"]["superpoint-nn"].as_str().unwrap();
     assert!(

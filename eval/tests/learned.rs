@@ -3,8 +3,11 @@
 //! - `xfeat-mnn` on fragments turned through the rotation experiment: at the turns it searches
 //!   (0 and 180 degrees among the experiment's) every fragment is located Good, and most of the
 //!   other angles too, within XFeat's tolerance of about 20 degrees;
-//! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's, match a crop of a page to a
-//!   larger crop around it at the true offset;
+//! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's and on ALIKED's, match a crop of
+//!   a page to a larger crop around it at the true offset, and most of ALIKED-n16rot's matches
+//!   of the crop turned by 90 degrees are still at the true position;
+//! - the ALIKED runner keeps its keypoints inside the border and the mask, refines them below a
+//!   pixel, gives unit descriptors, and takes images smaller than its 64-pixel minimum;
 //! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`,
 //!   and `cascade-disk` more very strongly damaged, shrunken ones than `cascade`;
 //! - the SuperPoint runner decodes a graph of the published architecture (random weights, as
@@ -17,12 +20,13 @@ use folio_eval::experiment::Experiment;
 use folio_eval::metrics::Grade;
 use folio_eval::tear::TearParams;
 use folio_vision::cache::FeatureCache;
+use folio_vision::learned::aliked::{self, Aliked, AlikedVariant};
 use folio_vision::learned::disk::{self, Disk};
 use folio_vision::learned::keypoints::Keypoints;
 use folio_vision::learned::lightglue::{KeypointSet, LightGlue};
 use folio_vision::learned::superpoint::{self, SuperPoint};
 use folio_vision::learned::xfeat::{self, XFeat};
-use folio_vision::methods::learned::{DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
+use folio_vision::methods::learned::{ALIKED_LIGHTGLUE_FILE, DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
 use folio_vision::onnx::ModelStore;
 use opencv::core::{self, Mat, Rect, Scalar};
 use opencv::imgproc;
@@ -84,26 +88,48 @@ fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
 /// matches them with `matcher`, and checks that at least `min_matches` are found and at least
 /// `min_share` of them lie within 3 px of the true offset.
 fn assert_matches_at_the_true_offset(
-    mut detect: impl FnMut(&Mat) -> Keypoints,
+    detect: impl FnMut(&Mat) -> Keypoints,
     matcher: &mut LightGlue,
     min_matches: usize,
     min_share: f64,
 ) {
-    let page = folio_vision::images::read_bgr(&references().join("landscape/aitzgorri.jpg")).expect("page");
-    let mut gray = Mat::default();
-    imgproc::cvt_color_def(&page, &mut gray, imgproc::COLOR_BGR2GRAY).expect("gray");
-    let view = Rect::new(1200, 800, 640, 480);
+    assert_matches_at_the_true_position(detect, matcher, (320, 240), false, min_matches, min_share);
+}
+
+/// [`assert_matches_at_the_true_offset`] with a crop of `crop_size` (the larger crop twice
+/// as wide and high), turned by 90 degrees clockwise before detection when `turned`.
+fn assert_matches_at_the_true_position(
+    mut detect: impl FnMut(&Mat) -> Keypoints,
+    matcher: &mut LightGlue,
+    (crop_w, crop_h): (i32, i32),
+    turned: bool,
+    min_matches: usize,
+    min_share: f64,
+) {
+    let view = Rect::new(1200, 800, 2 * crop_w, 2 * crop_h);
     // Not multiples of 8 or 16, so the networks' cells fall differently on the two crops.
     let (dx, dy) = (150, 110);
-    let crop = Rect::new(view.x + dx, view.y + dy, 320, 240);
-    let mut keypoints_of = |rect: Rect| detect(&Mat::roi(&gray, rect).expect("roi").try_clone().expect("copy"));
-    let (small, large) = (keypoints_of(crop), keypoints_of(view));
+    let crop = Rect::new(view.x + dx, view.y + dy, crop_w, crop_h);
+    let mut small_image = page_crop(crop);
+    if turned {
+        let mut rotated = Mat::default();
+        core::rotate(&small_image, &mut rotated, core::ROTATE_90_CLOCKWISE).expect("rotate");
+        small_image = rotated;
+    }
+    let small_size = (small_image.cols(), small_image.rows());
+    let (mut small, large) = (detect(&small_image), detect(&page_crop(view)));
+    if turned {
+        // Back into the crop's own pixels: a turned pixel (u, v) shows the crop's (v, h − 1 − u).
+        for p in &mut small.points {
+            *p = opencv::core::Point2f::new(p.y, crop.height as f32 - 1.0 - p.x);
+        }
+    }
     let pairs = matcher
         .match_sets(
             &KeypointSet {
                 points: &small.points,
                 descriptors: &small.descriptors,
-                image_size: (crop.width, crop.height),
+                image_size: small_size,
             },
             &KeypointSet {
                 points: &large.points,
@@ -156,6 +182,65 @@ fn lightglue_matches_disk_keypoints_of_a_crop_to_the_page_around_it() {
         100,
         0.95,
     );
+}
+
+#[test]
+fn lightglue_matches_aliked_keypoints_of_a_crop_to_the_page_around_it_upright_and_turned() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network =
+        Aliked::load(&store, AlikedVariant::N16Rot, 2).expect("ALIKED-n16rot models (run scripts/models/fetch.py)");
+    let mut matcher = LightGlue::load(&store, ALIKED_LIGHTGLUE_FILE, aliked::DESCRIPTOR_DIM, 2)
+        .expect("ALIKED LightGlue model (run scripts/models/fetch.py)");
+    let mut detect = |image: &Mat| network.detect(image, None, 512).expect("detect");
+    // ALIKED's scores are lower on small images: a 320 × 240 crop of this page has 38
+    // keypoints above its threshold of 0.2 (the package's own ALIKED finds the same), a
+    // 480 × 360 one 318.
+    assert_matches_at_the_true_position(&mut detect, &mut matcher, (480, 360), false, 100, 0.95);
+    // Turned, fewer: LightGlue's positional encoding is not rotation-invariant (measured: 38 of
+    // 67 matches right; 43 of 58 in a Python replica of this runner), which is why the methods
+    // still turn fragments.
+    assert_matches_at_the_true_position(&mut detect, &mut matcher, (480, 360), true, 30, 0.5);
+}
+
+#[test]
+fn the_aliked_runner_keeps_to_border_and_mask_refines_and_takes_small_images() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network =
+        Aliked::load(&store, AlikedVariant::N16, 2).expect("ALIKED-n16 models (run scripts/models/fetch.py)");
+    let (width, height) = (501, 403);
+    let image = page_crop(Rect::new(1000, 700, width, height));
+    let found = network.detect(&image, None, 300).expect("detect");
+    assert!(
+        found.points.len() > 100 && found.points.len() <= 300,
+        "{} points",
+        found.points.len()
+    );
+    assert!(found
+        .points
+        .iter()
+        .all(|p| p.x >= 1.0 && p.y >= 1.0 && p.x <= (width - 2) as f32 && p.y <= (height - 2) as f32));
+    assert!(
+        found.points.iter().any(|p| p.x.fract() != 0.0),
+        "soft-argmax moves keypoints off whole pixels"
+    );
+    assert!(found.scores.windows(2).all(|w| w[0] >= w[1]) && found.scores.iter().all(|&s| s > 0.2));
+    assert_eq!(found.descriptors.len(), found.points.len() * aliked::DESCRIPTOR_DIM);
+    for descriptor in found.descriptors.chunks(aliked::DESCRIPTOR_DIM) {
+        let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
+    }
+    let masked = network
+        .detect(&image, Some(&left_half_mask(width, height)), 300)
+        .expect("detect");
+    assert!(!masked.points.is_empty());
+    assert!(
+        masked.points.iter().all(|p| p.x < (width / 2) as f32 + 2.0),
+        "only where the mask is set"
+    );
+    let tiny = network
+        .detect(&page_crop(Rect::new(1000, 700, 40, 50)), None, 50)
+        .expect("a 40 × 50 image");
+    assert!(tiny.points.iter().all(|p| p.x < 40.0 && p.y < 50.0));
 }
 
 #[test]
@@ -230,6 +315,18 @@ fn the_superpoint_runner_decodes_a_graph_of_the_published_architecture() {
         let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
     }
+    let masked = network
+        .detect(&image, Some(&left_half_mask(width, height)), 150)
+        .expect("detect");
+    assert!(!masked.points.is_empty());
+    assert!(
+        masked.points.iter().all(|p| p.x < (width / 2) as f32),
+        "only where the mask is set"
+    );
+}
+
+/// A mask of the left half of a `width` × `height` image.
+fn left_half_mask(width: i32, height: i32) -> Mat {
     let mut left_half = Mat::new_rows_cols_with_default(height, width, core::CV_8UC1, Scalar::all(0.0)).expect("mask");
     imgproc::rectangle(
         &mut left_half,
@@ -240,12 +337,7 @@ fn the_superpoint_runner_decodes_a_graph_of_the_published_architecture() {
         0,
     )
     .expect("fill");
-    let masked = network.detect(&image, Some(&left_half), 150).expect("detect");
-    assert!(!masked.points.is_empty());
-    assert!(
-        masked.points.iter().all(|p| p.x < (width / 2) as f32),
-        "only where the mask is set"
-    );
+    left_half
 }
 
 #[test]

@@ -12,11 +12,13 @@ def export_with_check(model, trace_inputs, check_inputs, input_names, output_nam
     """Exports `model` traced on `trace_inputs` (a tuple) to `out` and saves `check_inputs`
     with the model's outputs on them. Checking at other sizes than the trace shows a size
     baked into the graph."""
+    # The reference comes first: torch 1.13's exporter folds batch normalisation into the
+    # preceding convolution's weights in place, so the module computes wrongly after it.
+    with torch.no_grad():
+        reference = model(*check_inputs)
     partial = out.with_name(out.name + ".partial")
     torch.onnx.export(model, trace_inputs, str(partial), input_names=input_names, output_names=output_names,
                       dynamic_axes=dynamic_axes, opset_version=17)
-    with torch.no_grad():
-        reference = model(*check_inputs)
     if isinstance(reference, torch.Tensor):
         reference = (reference,)
     sample = {name: value.numpy() for name, value in zip(input_names, check_inputs)}

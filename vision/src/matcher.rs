@@ -68,12 +68,20 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(LearnedMethod::xfeat_mnn()),
         Box::new(LearnedMethod::xfeat_lighterglue()),
         Box::new(LearnedMethod::disk_lightglue()),
+        Box::new(LearnedMethod::aliked_lightglue()),
+        Box::new(LearnedMethod::aliked_n16_lightglue()),
         Box::new(LearnedMethod::superpoint_nn()),
         Box::new(Staged::new(
             "cascade-disk",
             "cascade, then disk-lightglue for the fragments cascade cannot verify",
             Box::new(RobustSift::cascade()),
             Arc::new(LearnedMethod::disk_lightglue()),
+        )),
+        Box::new(Staged::new(
+            "cascade-aliked",
+            "cascade, then aliked-lightglue for the fragments cascade cannot verify",
+            Box::new(RobustSift::cascade()),
+            Arc::new(LearnedMethod::aliked_lightglue()),
         )),
     ]
 }

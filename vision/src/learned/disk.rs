@@ -38,7 +38,7 @@ impl Disk {
     /// usable; `None` = everywhere) is set.
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
-        let (input, padded_w, padded_h) = padded_input(gray, 16, 3)?;
+        let (input, padded_w, padded_h) = padded_input(gray, 16, 1, 3)?;
         let mask_px = mask.map(|m| m.data_bytes()).transpose()?;
         self.graph.run_image(&input, |outputs| {
             let unexpected = || {

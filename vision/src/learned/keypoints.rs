@@ -19,15 +19,16 @@ pub struct Keypoints {
 
 /// An 8-bit gray image as a `[1, channels, H, W]` tensor in [0, 1] (the gray value in every
 /// channel), padded at the bottom and right by replicating the edge to a multiple of
-/// `multiple`. Returns the tensor and the padded width and height.
+/// `multiple`, and to at least `min_side`. Returns the tensor and the padded width and height.
 pub(crate) fn padded_input(
     gray: &Mat,
     multiple: usize,
+    min_side: usize,
     channels: usize,
 ) -> Result<(Array4<f32>, usize, usize), VisionError> {
     let (width, height) = (gray.cols() as usize, gray.rows() as usize);
-    let padded_w = width.div_ceil(multiple).max(1) * multiple;
-    let padded_h = height.div_ceil(multiple).max(1) * multiple;
+    let padded = |side: usize| side.max(min_side).div_ceil(multiple).max(1) * multiple;
+    let (padded_w, padded_h) = (padded(width), padded(height));
     let mut padded = Mat::default();
     core::copy_make_border(
         gray,
@@ -103,8 +104,10 @@ mod tests {
     #[test]
     fn the_input_is_padded_by_replicating_the_edge() {
         let gray = Mat::from_slice_2d(&[[0u8, 255], [51, 102]]).expect("mat");
-        let (input, w, h) = padded_input(&gray, 4, 3).expect("pad");
+        let (input, w, h) = padded_input(&gray, 4, 1, 3).expect("pad");
         assert_eq!((w, h), (4, 4));
+        let (_, w, h) = padded_input(&gray, 4, 9, 1).expect("pad");
+        assert_eq!((w, h), (12, 12), "at least 9, a multiple of 4");
         assert_eq!(input.shape(), [1, 3, 4, 4]);
         assert_eq!(input[(0, 2, 0, 3)], 1.0);
         assert!((input[(0, 0, 3, 0)] - 0.2).abs() < 1e-6);

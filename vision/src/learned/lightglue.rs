@@ -7,11 +7,10 @@
 //! mutual best entries of the assignment whose probability exceeds a threshold.
 
 use super::mutual_nn::{mutual_best, Pair};
-use crate::onnx::{model_error, Graph, ModelStore};
+use crate::onnx::{Graph, ModelStore};
 use crate::VisionError;
 use ndarray::{Array3, ArrayView2};
 use opencv::core::Point2f;
-use ort::value::TensorRef;
 
 /// One image's keypoints as LightGlue sees them.
 #[derive(Debug, Clone, Copy)]
@@ -66,29 +65,27 @@ impl LightGlue {
             Array3::from_shape_vec((1, m, dim), a.descriptors.to_vec()).map_err(|e| self.graph.error(e))?;
         let descriptors1 =
             Array3::from_shape_vec((1, n, dim), b.descriptors.to_vec()).map_err(|e| self.graph.error(e))?;
-        let (session, path) = self.graph.parts();
-        let error = model_error(path);
-        let outputs = session
-            .run(ort::inputs![
-                TensorRef::from_array_view(&keypoints0).map_err(&error)?,
-                TensorRef::from_array_view(&keypoints1).map_err(&error)?,
-                TensorRef::from_array_view(&descriptors0).map_err(&error)?,
-                TensorRef::from_array_view(&descriptors1).map_err(&error)?,
-            ])
-            .map_err(&error)?;
-        let scores = outputs[0].try_extract_array::<f32>().map_err(&error)?;
-        let unexpected = |problem: String| VisionError::Model {
-            path: path.to_path_buf(),
-            problem,
-        };
-        if scores.shape() != [1, m + 1, n + 1] {
-            return Err(unexpected(format!(
-                "log-assignment of shape {:?} for {m} × {n} points",
-                scores.shape()
-            )));
-        }
-        let scores = scores.to_shape((m + 1, n + 1)).map_err(|e| unexpected(e.to_string()))?;
-        Ok(mutual_matches(scores.view(), min_probability))
+        let inputs = [
+            self.graph.tensor(&keypoints0)?,
+            self.graph.tensor(&keypoints1)?,
+            self.graph.tensor(&descriptors0)?,
+            self.graph.tensor(&descriptors1)?,
+        ];
+        self.graph.run(inputs, |outputs| {
+            let scores = outputs
+                .first()
+                .filter(|scores| scores.shape() == [1, m + 1, n + 1])
+                .ok_or_else(|| {
+                    let shapes: Vec<&[usize]> = outputs.iter().map(|o| o.shape()).collect();
+                    format!(
+                        "outputs of shapes {shapes:?} for {m} × {n} points; expected a log-assignment [1, {}, {}]",
+                        m + 1,
+                        n + 1
+                    )
+                })?;
+            let scores = scores.to_shape((m + 1, n + 1)).map_err(|e| e.to_string())?;
+            Ok(mutual_matches(scores.view(), min_probability))
+        })
     }
 }
 

@@ -1,7 +1,9 @@
 //! Learned local features through ONNX Runtime: the networks' pre- and post-processing
-//! ([`xfeat`], [`disk`], [`superpoint`], sharing [`keypoints`] and, for the cell networks, `cells`) and matching their descriptors, by mutual
-//! nearest neighbour ([`mutual_nn`]) or by a learned matcher ([`lightglue`]).
+//! ([`xfeat`], [`disk`], [`aliked`], [`superpoint`], sharing [`keypoints`] and, for the cell
+//! networks, `cells`) and matching their descriptors, by mutual nearest neighbour
+//! ([`mutual_nn`]) or by a learned matcher ([`lightglue`]).
 
+pub mod aliked;
 mod cells;
 pub mod disk;
 pub mod keypoints;

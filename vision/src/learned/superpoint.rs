@@ -47,7 +47,7 @@ impl SuperPoint {
     /// usable; `None` = everywhere) is set.
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
-        let (input, padded_w, padded_h) = padded_input(gray, 8, 1)?;
+        let (input, padded_w, padded_h) = padded_input(gray, 8, 1, 1)?;
         let cells = (padded_w / 8, padded_h / 8);
         let mask_px = mask.map(|m| m.data_bytes()).transpose()?;
         self.graph.run_image(&input, |outputs| {

@@ -42,7 +42,7 @@ impl XFeat {
     /// usable; `None` = everywhere) is set.
     pub fn detect(&mut self, gray: &Mat, mask: Option<&Mat>, top_k: usize) -> Result<Keypoints, VisionError> {
         let (width, height) = (gray.cols() as usize, gray.rows() as usize);
-        let (input, padded_w, padded_h) = padded_input(gray, 32, 1)?;
+        let (input, padded_w, padded_h) = padded_input(gray, 32, 1, 1)?;
         let (cells_w, cells_h) = (padded_w / 8, padded_h / 8);
         let decoding = CellDecoding {
             threshold: DETECTION_THRESHOLD,

@@ -22,6 +22,7 @@
 use super::turned_search::{map_point, warp, PoseSearch, PreparedFragment, TurnedFragment};
 use crate::cache::FeatureCache;
 use crate::features::resize_by;
+use crate::learned::aliked::{self, Aliked, AlikedVariant};
 use crate::learned::disk::{self, Disk};
 use crate::learned::keypoints::Keypoints;
 use crate::learned::lightglue::{KeypointSet, LightGlue};
@@ -44,6 +45,8 @@ use serde::Serialize;
 pub const LIGHTERGLUE_FILE: &str = "xfeat-lighterglue.onnx";
 /// DISK's LightGlue model file in the store.
 pub const DISK_LIGHTGLUE_FILE: &str = "disk-lightglue.onnx";
+/// ALIKED's LightGlue model file in the store.
+pub const ALIKED_LIGHTGLUE_FILE: &str = "aliked-lightglue.onnx";
 
 /// Which network finds and describes the keypoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -53,17 +56,21 @@ pub enum FeatureNetwork {
     XFeat,
     /// DISK (128-value descriptors; LightGlue).
     Disk,
+    /// ALIKED (128-value descriptors; LightGlue), one of its trained variants.
+    Aliked(AlikedVariant),
     /// SuperPoint (256-value descriptors; no matcher: SuperGlue is not built yet). Its weights
     /// are in no registry: the user exports them (`scripts/models/export_superpoint.py`).
     SuperPoint,
 }
 
 impl FeatureNetwork {
-    fn model_file(self) -> &'static str {
+    /// Every model file the network needs.
+    fn model_files(self) -> Vec<&'static str> {
         match self {
-            FeatureNetwork::XFeat => xfeat::MODEL_FILE,
-            FeatureNetwork::Disk => disk::MODEL_FILE,
-            FeatureNetwork::SuperPoint => superpoint::MODEL_FILE,
+            FeatureNetwork::XFeat => vec![xfeat::MODEL_FILE],
+            FeatureNetwork::Disk => vec![disk::MODEL_FILE],
+            FeatureNetwork::Aliked(variant) => vec![variant.dense_file(), variant.descriptor_file()],
+            FeatureNetwork::SuperPoint => vec![superpoint::MODEL_FILE],
         }
     }
 
@@ -71,6 +78,7 @@ impl FeatureNetwork {
         match self {
             FeatureNetwork::XFeat => Some(LIGHTERGLUE_FILE),
             FeatureNetwork::Disk => Some(DISK_LIGHTGLUE_FILE),
+            FeatureNetwork::Aliked(_) => Some(ALIKED_LIGHTGLUE_FILE),
             FeatureNetwork::SuperPoint => None,
         }
     }
@@ -79,6 +87,7 @@ impl FeatureNetwork {
         match self {
             FeatureNetwork::XFeat => xfeat::DESCRIPTOR_DIM,
             FeatureNetwork::Disk => disk::DESCRIPTOR_DIM,
+            FeatureNetwork::Aliked(_) => aliked::DESCRIPTOR_DIM,
             FeatureNetwork::SuperPoint => superpoint::DESCRIPTOR_DIM,
         }
     }
@@ -87,6 +96,7 @@ impl FeatureNetwork {
         Ok(match self {
             FeatureNetwork::XFeat => Extractor::XFeat(XFeat::load(store, threads)?),
             FeatureNetwork::Disk => Extractor::Disk(Disk::load(store, threads)?),
+            FeatureNetwork::Aliked(variant) => Extractor::Aliked(Aliked::load(store, variant, threads)?),
             FeatureNetwork::SuperPoint => {
                 Extractor::SuperPoint(SuperPoint::load(store, superpoint::MODEL_FILE, threads)?)
             }
@@ -98,6 +108,7 @@ impl FeatureNetwork {
 enum Extractor {
     XFeat(XFeat),
     Disk(Disk),
+    Aliked(Aliked),
     SuperPoint(SuperPoint),
 }
 
@@ -106,6 +117,7 @@ impl Extractor {
         match self {
             Extractor::XFeat(network) => network.detect(gray, mask, top_k),
             Extractor::Disk(network) => network.detect(gray, mask, top_k),
+            Extractor::Aliked(network) => network.detect(gray, mask, top_k),
             Extractor::SuperPoint(network) => network.detect(gray, mask, top_k),
         }
     }
@@ -230,6 +242,28 @@ impl LearnedMethod {
         }
     }
 
+    /// `aliked-lightglue`: ALIKED-n16rot with mutual nearest neighbours, then ALIKED's
+    /// LightGlue around the three leading hypotheses when none verified well enough.
+    pub fn aliked_lightglue() -> Self {
+        Self {
+            name: "aliked-lightglue",
+            summary: "ALIKED-n16rot + mutual nearest neighbour, then ALIKED's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
+            features: FeatureNetwork::Aliked(AlikedVariant::N16Rot),
+            good_enough: 0.15,
+            ..Self::xfeat_lighterglue()
+        }
+    }
+
+    /// `aliked-n16-lightglue`: `aliked-lightglue` with ALIKED-n16, trained on upright images.
+    pub fn aliked_n16_lightglue() -> Self {
+        Self {
+            name: "aliked-n16-lightglue",
+            summary: "aliked-lightglue with ALIKED-n16 (trained on upright images) in place of n16rot",
+            features: FeatureNetwork::Aliked(AlikedVariant::N16),
+            ..Self::aliked_lightglue()
+        }
+    }
+
     /// `superpoint-nn`: SuperPoint with mutual nearest neighbours, the study's SuperPoint
     /// baseline without SuperGlue. Missing until the user exports the official weights.
     pub fn superpoint_nn() -> Self {
@@ -272,9 +306,11 @@ impl Matcher for LearnedMethod {
             return Some(reason);
         }
         let store = ModelStore::in_user_cache_dir();
-        let problem = store
-            .model_path(self.features.model_file())
-            .err()
+        let problem = self
+            .features
+            .model_files()
+            .into_iter()
+            .find_map(|file| store.model_path(file).err())
             .or_else(|| match self.lightglue_file() {
                 Ok(file) => file.and_then(|file| store.model_path(file).err()),
                 Err(e) => Some(e),

@@ -1,6 +1,7 @@
 //! A method made of two: the first answers every fragment it can verify, the second only the
 //! fragments the first found no trusted pose for. `cascade-disk` is `cascade` (SIFT, fast) then
-//! `disk-lightglue` (learned, slow, strong where shrinking and damage beat SIFT). The second
+//! `disk-lightglue` (learned, slow, strong where shrinking and damage beat SIFT);
+//! `cascade-aliked` is `cascade` then `aliked-lightglue`. The second
 //! method indexes the template only when a fragment first needs it, so a set that the first
 //! method places entirely costs nothing more.
 

@@ -3,14 +3,20 @@
 use super::runtime::open_session;
 use super::ModelStore;
 use crate::VisionError;
-use ndarray::{Array4, ArrayViewD};
-use ort::session::Session;
+use ndarray::{Array4, ArrayView, ArrayViewD, Dimension};
+use ort::session::{RunOptions, Session, SessionInputValue};
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
 
 /// An opened model file.
 pub struct Graph {
     session: Session,
+    /// Every run hands the memory it took beyond ONNX Runtime's first arena chunk back at its
+    /// end: the graphs run at a new size for every fragment and template, and the arena would
+    /// otherwise keep the largest run's memory for the session's life (about 4 GB for ALIKED on
+    /// a 1600-pixel page; freeing it each run instead of using no arena costs about a tenth as
+    /// much system time).
+    run_options: RunOptions,
     path: PathBuf,
 }
 
@@ -18,8 +24,14 @@ impl Graph {
     /// Opens `file` of `store`, to run on `threads` CPU threads.
     pub fn open(store: &ModelStore, file: &str, threads: usize) -> Result<Self, VisionError> {
         let path = store.model_path(file)?;
+        let session = open_session(&path, threads)?;
+        let mut run_options = RunOptions::new().map_err(model_error(&path))?;
+        run_options
+            .set("memory.enable_memory_arena_shrinkage", "cpu:0")
+            .map_err(model_error(&path))?;
         Ok(Self {
-            session: open_session(&path, threads)?,
+            session,
+            run_options,
             path,
         })
     }
@@ -31,10 +43,21 @@ impl Graph {
         input: &Array4<f32>,
         read: impl FnOnce(&[ArrayViewD<'_, f32>]) -> Result<T, String>,
     ) -> Result<T, VisionError> {
+        let input = self.tensor(input)?;
+        self.run([input], read)
+    }
+
+    /// Runs the graph on `inputs`, in the graph's order, and hands every output, in order, to
+    /// `read`, as [`Graph::run_image`] does.
+    pub fn run<const N: usize, T>(
+        &mut self,
+        inputs: [SessionInputValue<'_>; N],
+        read: impl FnOnce(&[ArrayViewD<'_, f32>]) -> Result<T, String>,
+    ) -> Result<T, VisionError> {
         let error = model_error(&self.path);
         let outputs = self
             .session
-            .run(ort::inputs![TensorRef::from_array_view(input).map_err(&error)?])
+            .run_with_options(inputs, &self.run_options)
             .map_err(&error)?;
         let arrays = (0..outputs.len())
             .map(|i| outputs[i].try_extract_array::<f32>())
@@ -46,9 +69,14 @@ impl Graph {
         })
     }
 
-    /// The session to run, and the model's path for its errors ([`model_error`]).
-    pub fn parts(&mut self) -> (&mut Session, &Path) {
-        (&mut self.session, &self.path)
+    /// An input for [`Graph::run`] that borrows `array` (which must be in standard layout).
+    pub fn tensor<'a, D: Dimension + 'static>(
+        &self,
+        array: impl Into<ArrayView<'a, f32, D>>,
+    ) -> Result<SessionInputValue<'a>, VisionError> {
+        Ok(TensorRef::from_array_view(array.into())
+            .map_err(model_error(&self.path))?
+            .into())
     }
 
     /// An error about this model's inputs or outputs.
