@@ -12,8 +12,9 @@ def export_with_check(model, trace_inputs, check_inputs, input_names, output_nam
     """Exports `model` traced on `trace_inputs` (a tuple) to `out` and saves `check_inputs`
     with the model's outputs on them. Checking at other sizes than the trace shows a size
     baked into the graph."""
-    # The reference comes first: torch 1.13's exporter folds batch normalisation into the
-    # preceding convolution's weights in place, so the module computes wrongly after it.
+    # A wrapper module is built in training mode, and torch's exporter hands that mode back to
+    # every submodule when it is done: batch normalisation would then use batch statistics.
+    model.eval()
     with torch.no_grad():
         reference = model(*check_inputs)
     partial = out.with_name(out.name + ".partial")
