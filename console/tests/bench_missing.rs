@@ -30,11 +30,21 @@ fn bench_with_store(store: &Path, methods: &str, dir: &Path) -> (Value, PathBuf)
     (serde_json::from_slice(&output.stdout).unwrap(), out)
 }
 
+/// A model store in `dir` holding `files`, each a few bytes (never loaded: a method that lacks
+/// any of its files is missing).
+fn store_holding(dir: &Path, files: &[&str]) -> PathBuf {
+    let store = dir.join("models");
+    std::fs::create_dir_all(&store).unwrap();
+    for file in files {
+        std::fs::write(store.join(file), b"present").unwrap();
+    }
+    store
+}
+
 #[test]
 fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let empty_store = dir.path().join("models");
-    std::fs::create_dir_all(&empty_store).unwrap();
+    let empty_store = store_holding(dir.path(), &[]);
     let (summary, out) = bench_with_store(&empty_store, "sift-bf,xfeat-mnn", dir.path());
     let reason = summary["missing"]["xfeat-mnn"].as_str().unwrap();
     assert!(
@@ -53,12 +63,9 @@ fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
 #[test]
 fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
-    let store = dir.path().join("models");
-    std::fs::create_dir_all(&store).unwrap();
-    // The keypoint network is there (never loaded: the method is missing), its matcher is not;
-    // ALIKED's dense graph is there, its descriptor head is not.
-    std::fs::write(store.join("xfeat.onnx"), b"present").unwrap();
-    std::fs::write(store.join("aliked-n16rot.onnx"), b"present").unwrap();
+    // XFeat is there, its matcher is not; ALIKED's dense graph is there, its descriptor head is
+    // not.
+    let store = store_holding(dir.path(), &["xfeat.onnx", "aliked-n16rot.onnx"]);
     let (summary, _) = bench_with_store(
         &store,
         "sift-bf,xfeat-lighterglue,disk-lightglue,aliked-lightglue,cascade-aliked,superpoint-nn",
@@ -79,4 +86,16 @@ fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
         "{superpoint}"
     );
     assert!(summary["timing_ms"]["sift-bf"].is_array(), "sift-bf ran");
+}
+
+#[test]
+fn superglue_is_named_with_its_export_command_when_superpoint_is_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = store_holding(dir.path(), &["superpoint.onnx"]);
+    let (summary, _) = bench_with_store(&store, "sift-bf,superpoint-superglue", dir.path());
+    let superglue = summary["missing"]["superpoint-superglue"].as_str().unwrap();
+    assert!(
+        superglue.contains("superglue.onnx") && superglue.contains("export_superglue.py --checkpoint"),
+        "{superglue}"
+    );
 }

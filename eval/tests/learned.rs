@@ -11,7 +11,8 @@
 //! - `xfeat-lighterglue` locates more strongly damaged, shrunken fragments than `xfeat-mnn`,
 //!   and `cascade-disk` more very strongly damaged, shrunken ones than `cascade`;
 //! - the SuperPoint runner decodes a graph of the published architecture (random weights, as
-//!   no registry has the real ones): coordinates, border, mask, descriptors, wrong graphs.
+//!   no registry has the real ones): coordinates, border, mask, descriptors, wrong graphs; the
+//!   SuperGlue runner reads one of its published architecture (random weights too).
 
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
 use folio_eval::damage::DamageLevel;
@@ -22,8 +23,8 @@ use folio_eval::tear::TearParams;
 use folio_vision::cache::FeatureCache;
 use folio_vision::learned::aliked::{self, Aliked, AlikedVariant};
 use folio_vision::learned::disk::{self, Disk};
+use folio_vision::learned::glue::{Glue, GlueKind, KeypointSet};
 use folio_vision::learned::keypoints::Keypoints;
-use folio_vision::learned::lightglue::{KeypointSet, LightGlue};
 use folio_vision::learned::superpoint::{self, SuperPoint};
 use folio_vision::learned::xfeat::{self, XFeat};
 use folio_vision::methods::learned::{ALIKED_LIGHTGLUE_FILE, DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
@@ -89,7 +90,7 @@ fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
 /// `min_share` of them lie within 3 px of the true offset.
 fn assert_matches_at_the_true_offset(
     detect: impl FnMut(&Mat) -> Keypoints,
-    matcher: &mut LightGlue,
+    matcher: &mut Glue,
     min_matches: usize,
     min_share: f64,
 ) {
@@ -100,7 +101,7 @@ fn assert_matches_at_the_true_offset(
 /// as wide and high), turned by 90 degrees clockwise before detection when `turned`.
 fn assert_matches_at_the_true_position(
     mut detect: impl FnMut(&Mat) -> Keypoints,
-    matcher: &mut LightGlue,
+    matcher: &mut Glue,
     (crop_w, crop_h): (i32, i32),
     turned: bool,
     min_matches: usize,
@@ -128,11 +129,13 @@ fn assert_matches_at_the_true_position(
         .match_sets(
             &KeypointSet {
                 points: &small.points,
+                scores: &small.scores,
                 descriptors: &small.descriptors,
                 image_size: small_size,
             },
             &KeypointSet {
                 points: &large.points,
+                scores: &large.scores,
                 descriptors: &large.descriptors,
                 image_size: (view.width, view.height),
             },
@@ -159,7 +162,7 @@ fn assert_matches_at_the_true_position(
 fn lighterglue_matches_xfeat_keypoints_of_a_crop_to_the_page_around_it() {
     let store = ModelStore::in_user_cache_dir();
     let mut network = XFeat::load(&store, 2).expect("XFeat model (run scripts/models/fetch.py)");
-    let mut matcher = LightGlue::load(&store, LIGHTERGLUE_FILE, xfeat::DESCRIPTOR_DIM, 2)
+    let mut matcher = Glue::load(&store, LIGHTERGLUE_FILE, GlueKind::LightGlue, xfeat::DESCRIPTOR_DIM, 2)
         .expect("LighterGlue model (run scripts/models/fetch.py)");
     // Measured: 102 of 150 LighterGlue matches within 2 px, 123 within 4 px (DISK: 115 of 115).
     assert_matches_at_the_true_offset(
@@ -174,8 +177,14 @@ fn lighterglue_matches_xfeat_keypoints_of_a_crop_to_the_page_around_it() {
 fn lightglue_matches_disk_keypoints_of_a_crop_to_the_page_around_it() {
     let store = ModelStore::in_user_cache_dir();
     let mut network = Disk::load(&store, 2).expect("DISK model (run scripts/models/fetch.py)");
-    let mut matcher = LightGlue::load(&store, DISK_LIGHTGLUE_FILE, disk::DESCRIPTOR_DIM, 2)
-        .expect("DISK LightGlue model (run scripts/models/fetch.py)");
+    let mut matcher = Glue::load(
+        &store,
+        DISK_LIGHTGLUE_FILE,
+        GlueKind::LightGlue,
+        disk::DESCRIPTOR_DIM,
+        2,
+    )
+    .expect("DISK LightGlue model (run scripts/models/fetch.py)");
     assert_matches_at_the_true_offset(
         |image| network.detect(image, None, 512).expect("detect"),
         &mut matcher,
@@ -189,8 +198,14 @@ fn lightglue_matches_aliked_keypoints_of_a_crop_to_the_page_around_it_upright_an
     let store = ModelStore::in_user_cache_dir();
     let mut network =
         Aliked::load(&store, AlikedVariant::N16Rot, 2).expect("ALIKED-n16rot models (run scripts/models/fetch.py)");
-    let mut matcher = LightGlue::load(&store, ALIKED_LIGHTGLUE_FILE, aliked::DESCRIPTOR_DIM, 2)
-        .expect("ALIKED LightGlue model (run scripts/models/fetch.py)");
+    let mut matcher = Glue::load(
+        &store,
+        ALIKED_LIGHTGLUE_FILE,
+        GlueKind::LightGlue,
+        aliked::DESCRIPTOR_DIM,
+        2,
+    )
+    .expect("ALIKED LightGlue model (run scripts/models/fetch.py)");
     let mut detect = |image: &Mat| network.detect(image, None, 512).expect("detect");
     // ALIKED's scores are lower on small images: a 320 × 240 crop of this page has 38
     // keypoints above its threshold of 0.2 (the package's own ALIKED finds the same), a
@@ -338,6 +353,59 @@ fn left_half_mask(width: i32, height: i32) -> Mat {
     )
     .expect("fill");
     left_half
+}
+
+#[test]
+fn the_superglue_runner_reads_a_graph_of_the_published_architecture() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut network = SuperPoint::load(&store, "superpoint-random.onnx", 2)
+        .expect("random-weight SuperPoint (run scripts/models/fetch.py)");
+    let mut matcher = Glue::load(
+        &store,
+        "superglue-random.onnx",
+        GlueKind::SuperGlue,
+        superpoint::DESCRIPTOR_DIM,
+        2,
+    )
+    .expect("random-weight SuperGlue (run scripts/models/fetch.py)");
+    let (small, large) = (Rect::new(1150, 810, 200, 150), Rect::new(1000, 700, 400, 300));
+    let (a, b) = (
+        network.detect(&page_crop(small), None, 120).expect("detect"),
+        network.detect(&page_crop(large), None, 200).expect("detect"),
+    );
+    fn set(k: &Keypoints, rect: Rect) -> KeypointSet<'_> {
+        KeypointSet {
+            points: &k.points,
+            scores: &k.scores,
+            descriptors: &k.descriptors,
+            image_size: (rect.width, rect.height),
+        }
+    }
+    // Random weights match nothing in particular: the contract is what is checked. Every pair
+    // is one of each side, no point twice, above the threshold asked for.
+    let pairs = matcher
+        .match_sets(&set(&a, small), &set(&b, large), 0.0)
+        .expect("match");
+    assert!(!pairs.is_empty());
+    assert!(pairs.iter().all(|p| p.a < a.points.len() && p.b < b.points.len()));
+    assert!(pairs.iter().all(|p| p.score > 0.0 && p.score <= 1.0));
+    let mut seen_a: Vec<usize> = pairs.iter().map(|p| p.a).collect();
+    seen_a.sort_unstable();
+    seen_a.dedup();
+    assert_eq!(seen_a.len(), pairs.len(), "mutual: each point at most once");
+    let strict = matcher
+        .match_sets(&set(&a, small), &set(&b, large), 0.2)
+        .expect("match");
+    assert!(strict.iter().all(|p| p.score > 0.2) && strict.len() <= pairs.len());
+    let missing_scores = KeypointSet {
+        scores: &a.scores[1..],
+        ..set(&a, small)
+    };
+    let message = matcher
+        .match_sets(&missing_scores, &set(&b, large), 0.2)
+        .expect_err("a score short")
+        .to_string();
+    assert!(message.contains("superglue-random.onnx"), "{message}");
 }
 
 #[test]

@@ -21,11 +21,8 @@ The graph takes ``image`` [1, 1, H, W] (gray in [0, 1]; H and W multiples of 8) 
 normalises them), dynamic in H and W.
 """
 
-import argparse
-from pathlib import Path
-
 import torch
-from onnx_export import export_with_check
+from onnx_export import export_with_check, model_from_command_line
 from torch import nn
 
 ENCODER = [("conv1a", 1, 64), ("conv1b", 64, 64), ("conv2a", 64, 64), ("conv2b", 64, 64),
@@ -55,24 +52,14 @@ class SuperPoint(nn.Module):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--checkpoint", type=Path, help="the official superpoint_v1.pth")
-    source.add_argument("--random-weights", type=int, metavar="SEED", help="seeded random weights, for tests")
-    parser.add_argument("out", type=Path)
-    args = parser.parse_args()
-    torch.manual_seed(args.random_weights or 0)
-    model = SuperPoint()
-    if args.checkpoint is not None:
-        state = torch.load(args.checkpoint, map_location="cpu")
-        model.load_state_dict(state)  # strict: every layer of the published net, nothing else
-    model.eval()
+    model, out = model_from_command_line(__doc__.splitlines()[0], lambda random_weights: SuperPoint(),
+                                         "superpoint_v1.pth")
     outputs = ["keypoint_logits", "descriptors"]
     trace = torch.rand(1, 1, 240, 320)
     check = torch.rand(1, 1, 184, 264, generator=torch.Generator().manual_seed(1))
     export_with_check(model, (trace,), (check,), ["image"], outputs,
-                      {name: {2: "h", 3: "w"} for name in ["image", *outputs]}, args.out)
-    print(f"export_superpoint: wrote {args.out}")
+                      {name: {2: "h", 3: "w"} for name in ["image", *outputs]}, out)
+    print(f"export_superpoint: wrote {out}")
 
 
 if __name__ == "__main__":

@@ -68,6 +68,9 @@ EXPORTS = [
     # weights, which the tests use to check Folio's SuperPoint runner; it matches nothing.
     ("superpoint-random.onnx", None, None, ["export_superpoint.py", "--random-weights", "7"], 1e-3,
      "none (random weights, for tests)"),
+    # Nor SuperGlue's: the published architecture with seeded random weights, for the tests.
+    ("superglue-random.onnx", None, None, ["export_superglue.py", "--random-weights", "7"], 1e-3,
+     "none (random weights, for tests)"),
 ]
 
 # Python packages of the export environment, beside Debian's PyTorch and NumPy. kornia 0.7.2 is

@@ -4,6 +4,9 @@ outputs beside the model (``MODEL.check.npz``) for ``check_export.py``. The mode
 only when it is whole (written as ``.partial``, then renamed).
 """
 
+import argparse
+from pathlib import Path
+
 import numpy as np
 import torch
 
@@ -26,3 +29,21 @@ def export_with_check(model, trace_inputs, check_inputs, input_names, output_nam
     sample.update({name: value.numpy() for name, value in zip(output_names, reference)})
     np.savez(out.with_suffix(".check.npz"), **sample)
     partial.rename(out)
+
+
+def model_from_command_line(description, build, checkpoint_name):
+    """The command line of an export script for a network whose weights no registry has:
+    ``--checkpoint FILE`` (the official weights, loaded strictly: every layer of the published
+    network, nothing else) or ``--random-weights SEED``, then ``OUT.onnx``. Returns the model
+    that `build` makes, with those weights, and OUT."""
+    parser = argparse.ArgumentParser(description=description)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help=f"the official {checkpoint_name}")
+    source.add_argument("--random-weights", type=int, metavar="SEED", help="seeded random weights, for tests")
+    parser.add_argument("out", type=Path)
+    args = parser.parse_args()
+    torch.manual_seed(args.random_weights or 0)
+    model = build(random_weights=args.checkpoint is None)
+    if args.checkpoint is not None:
+        model.load_state_dict(torch.load(args.checkpoint, map_location="cpu"))
+    return model.eval(), args.out

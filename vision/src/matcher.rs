@@ -71,6 +71,7 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(LearnedMethod::aliked_lightglue()),
         Box::new(LearnedMethod::aliked_n16_lightglue()),
         Box::new(LearnedMethod::superpoint_nn()),
+        Box::new(LearnedMethod::superpoint_superglue()),
         Box::new(Staged::new(
             "cascade-disk",
             "cascade, then disk-lightglue for the fragments cascade cannot verify",

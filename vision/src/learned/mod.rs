@@ -1,13 +1,13 @@
 //! Learned local features through ONNX Runtime: the networks' pre- and post-processing
 //! ([`xfeat`], [`disk`], [`aliked`], [`superpoint`], sharing [`keypoints`] and, for the cell
 //! networks, `cells`) and matching their descriptors, by mutual nearest neighbour
-//! ([`mutual_nn`]) or by a learned matcher ([`lightglue`]).
+//! ([`mutual_nn`]) or by a learned matcher ([`glue`]: LightGlue, SuperGlue).
 
 pub mod aliked;
 mod cells;
 pub mod disk;
+pub mod glue;
 pub mod keypoints;
-pub mod lightglue;
 pub mod mutual_nn;
 pub mod superpoint;
 pub mod xfeat;

@@ -1,8 +1,8 @@
 //! The learned-feature methods: keypoints and descriptors of XFeat
 //! ([`crate::learned::xfeat`]) or DISK ([`crate::learned::disk`]) paired by mutual nearest
 //! neighbour, a RANSAC similarity fit and pixel verification of each hypothesis (`xfeat-mnn`);
-//! `xfeat-lighterglue` and `disk-lightglue` add the network's LightGlue
-//! ([`crate::learned::lightglue`]) where that is not enough.
+//! `xfeat-lighterglue`, `disk-lightglue`, `aliked-lightglue` and `superpoint-superglue` add the
+//! network's learned matcher ([`crate::learned::glue`]) where that is not enough.
 //!
 //! Neither network is rotation- or scale-invariant, so both are searched. The template's features
 //! are computed once at full, half and quarter size and pooled (points mapped back to full-size
@@ -24,8 +24,8 @@ use crate::cache::FeatureCache;
 use crate::features::resize_by;
 use crate::learned::aliked::{self, Aliked, AlikedVariant};
 use crate::learned::disk::{self, Disk};
+use crate::learned::glue::{Glue, GlueKind, KeypointSet};
 use crate::learned::keypoints::Keypoints;
-use crate::learned::lightglue::{KeypointSet, LightGlue};
 use crate::learned::mutual_nn::mutual_nearest;
 use crate::learned::superpoint::{self, SuperPoint};
 use crate::learned::xfeat::{self, XFeat};
@@ -47,6 +47,8 @@ pub const LIGHTERGLUE_FILE: &str = "xfeat-lighterglue.onnx";
 pub const DISK_LIGHTGLUE_FILE: &str = "disk-lightglue.onnx";
 /// ALIKED's LightGlue model file in the store.
 pub const ALIKED_LIGHTGLUE_FILE: &str = "aliked-lightglue.onnx";
+/// SuperGlue's model file in the store (the official weights, exported by the user).
+pub const SUPERGLUE_FILE: &str = "superglue.onnx";
 
 /// Which network finds and describes the keypoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -58,8 +60,8 @@ pub enum FeatureNetwork {
     Disk,
     /// ALIKED (128-value descriptors; LightGlue), one of its trained variants.
     Aliked(AlikedVariant),
-    /// SuperPoint (256-value descriptors; no matcher: SuperGlue is not built yet). Its weights
-    /// are in no registry: the user exports them (`scripts/models/export_superpoint.py`).
+    /// SuperPoint (256-value descriptors; SuperGlue). Neither's weights are in a registry: the
+    /// user exports them (`scripts/models/export_superpoint.py`, `export_superglue.py`).
     SuperPoint,
 }
 
@@ -74,12 +76,13 @@ impl FeatureNetwork {
         }
     }
 
-    fn lightglue_file(self) -> Option<&'static str> {
+    /// The learned matcher trained on the network's descriptors: its file and contract.
+    fn matcher(self) -> (&'static str, GlueKind) {
         match self {
-            FeatureNetwork::XFeat => Some(LIGHTERGLUE_FILE),
-            FeatureNetwork::Disk => Some(DISK_LIGHTGLUE_FILE),
-            FeatureNetwork::Aliked(_) => Some(ALIKED_LIGHTGLUE_FILE),
-            FeatureNetwork::SuperPoint => None,
+            FeatureNetwork::XFeat => (LIGHTERGLUE_FILE, GlueKind::LightGlue),
+            FeatureNetwork::Disk => (DISK_LIGHTGLUE_FILE, GlueKind::LightGlue),
+            FeatureNetwork::Aliked(_) => (ALIKED_LIGHTGLUE_FILE, GlueKind::LightGlue),
+            FeatureNetwork::SuperPoint => (SUPERGLUE_FILE, GlueKind::SuperGlue),
         }
     }
 
@@ -123,7 +126,8 @@ impl Extractor {
     }
 }
 
-/// LightGlue on the template around each leading hypothesis.
+/// The learned matcher (LightGlue, or SuperGlue for SuperPoint) on the template around each
+/// leading hypothesis.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct LightGlueRefinement {
     /// Hypotheses refined, best-verified first.
@@ -132,7 +136,7 @@ pub struct LightGlueRefinement {
     pub margin: f64,
     /// Keypoints kept from the fragment and from the view.
     pub top_k: usize,
-    /// Least match probability of a pair (LightGlue's default).
+    /// Least match probability of a pair (the matcher's own default).
     pub min_probability: f32,
 }
 
@@ -275,16 +279,25 @@ impl LearnedMethod {
         }
     }
 
-    /// The LightGlue file, when the method refines with one.
-    fn lightglue_file(&self) -> Result<Option<&'static str>, VisionError> {
-        match (self.refinement, self.features.lightglue_file()) {
-            (None, _) => Ok(None),
-            (Some(_), Some(file)) => Ok(Some(file)),
-            (Some(_), None) => Err(VisionError::Model {
-                path: ModelStore::in_user_cache_dir().dir().to_path_buf(),
-                problem: format!("{} has no LightGlue matcher in this build", self.name),
+    /// `superpoint-superglue`: `superpoint-nn`, then SuperGlue around the three leading
+    /// hypotheses when none verified well enough. Missing until the user exports both official
+    /// checkpoints.
+    pub fn superpoint_superglue() -> Self {
+        let lighterglue = Self::xfeat_lighterglue();
+        Self {
+            name: "superpoint-superglue",
+            summary: "superpoint-nn, then SuperGlue (ONNX, official weights exported by the user) against the template around its 3 leading hypotheses when none verified well enough",
+            refinement: lighterglue.refinement.map(|r| LightGlueRefinement {
+                min_probability: GlueKind::SuperGlue.default_min_probability(),
+                ..r
             }),
+            ..Self::superpoint_nn()
         }
+    }
+
+    /// The learned matcher's file and contract, when the method refines with one.
+    fn matcher_file(&self) -> Option<(&'static str, GlueKind)> {
+        self.refinement.map(|_| self.features.matcher())
     }
 }
 
@@ -310,17 +323,22 @@ impl Matcher for LearnedMethod {
             .features
             .model_files()
             .into_iter()
-            .find_map(|file| store.model_path(file).err())
-            .or_else(|| match self.lightglue_file() {
-                Ok(file) => file.and_then(|file| store.model_path(file).err()),
-                Err(e) => Some(e),
-            })?;
-        Some(match (self.features, &problem) {
-            (FeatureNetwork::SuperPoint, VisionError::ModelMissing { path, .. }) => format!(
-                "{} is not installed: no registry has SuperPoint's weights; export the official checkpoint with scripts/models/export_superpoint.py --checkpoint superpoint_v1.pth {}",
-                path.display(),
-                path.display()
-            ),
+            .chain(self.matcher_file().map(|(file, _)| file))
+            .find_map(|file| store.model_path(file).err())?;
+        let user_export = |path: &std::path::Path| match path.file_name()?.to_str()? {
+            superpoint::MODEL_FILE => Some(("SuperPoint", "export_superpoint.py", "superpoint_v1.pth")),
+            SUPERGLUE_FILE => Some(("SuperGlue", "export_superglue.py", "superglue_outdoor.pth")),
+            _ => None,
+        };
+        Some(match &problem {
+            VisionError::ModelMissing { path, .. } => match user_export(path) {
+                Some((network, script, checkpoint)) => format!(
+                    "{} is not installed: no registry has {network}'s weights; export the official checkpoint with scripts/models/{script} --checkpoint {checkpoint} {}",
+                    path.display(),
+                    path.display()
+                ),
+                None => problem.to_string(),
+            },
             _ => problem.to_string(),
         })
     }
@@ -349,8 +367,8 @@ impl Matcher for LearnedMethod {
             });
         }
         let matcher = self
-            .lightglue_file()?
-            .map(|file| LightGlue::load(&store, file, self.features.descriptor_dim(), self.threads))
+            .matcher_file()
+            .map(|(file, kind)| Glue::load(&store, file, kind, self.features.descriptor_dim(), self.threads))
             .transpose()?;
         Ok(Box::new(LearnedIndex {
             method: self.clone(),
@@ -368,8 +386,8 @@ impl Matcher for LearnedMethod {
 struct LearnedIndex {
     method: LearnedMethod,
     network: Extractor,
-    /// LightGlue, when the method refines with it.
-    matcher: Option<LightGlue>,
+    /// The learned matcher, when the method refines with it.
+    matcher: Option<Glue>,
     /// The template's keypoints at every size, in full-size template pixels.
     template: Keypoints,
     /// The template's pixels, for the views LighterGlue sees.
@@ -430,11 +448,13 @@ impl TemplateIndex for LearnedIndex {
                 let pairs = matcher.match_sets(
                     &KeypointSet {
                         points: &fragment_keypoints.points,
+                        scores: &fragment_keypoints.scores,
                         descriptors: &fragment_keypoints.descriptors,
                         image_size: (fragment_view.image.cols(), fragment_view.image.rows()),
                     },
                     &KeypointSet {
                         points: &view_keypoints.points,
+                        scores: &view_keypoints.scores,
                         descriptors: &view_keypoints.descriptors,
                         image_size: (view.image.cols(), view.image.rows()),
                     },
