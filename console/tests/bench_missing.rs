@@ -1,5 +1,6 @@
 //! A learned method whose model is not installed is reported as missing by `folio bench`,
-//! with the reason (the first file it lacks), and the other methods still run.
+//! with the reason (the first file it lacks), and the other methods still run; `folio locate`
+//! with a staged method whose learned stage is missing locates with its first stage and warns.
 
 mod common;
 use common::folio_with_env;
@@ -98,4 +99,52 @@ fn superglue_is_named_with_its_export_command_when_superpoint_is_there() {
         superglue.contains("superglue.onnx") && superglue.contains("export_superglue.py --checkpoint"),
         "{superglue}"
     );
+}
+
+#[test]
+fn a_staged_method_without_its_learned_models_locates_with_sift_and_warns() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty_store = store_holding(dir.path(), &[]);
+    let env = [
+        ("FOLIO_MODELS_DIR", empty_store.to_str().unwrap()),
+        ("FOLIO_CACHE_DIR", dir.path().to_str().unwrap()),
+    ];
+    let out = dir.path().join("fragments");
+    let page = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/references/typewritten/form.png");
+    let torn = folio_with_env(
+        &[
+            "tear",
+            "--page",
+            page.to_str().unwrap(),
+            "--count",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &env,
+    );
+    assert!(torn.status.success(), "{}", String::from_utf8_lossy(&torn.stderr));
+    let template = out.join("template.png");
+    let fragments: Vec<PathBuf> = (1..=2).map(|i| out.join(format!("fragment-{i:03}.png"))).collect();
+    let mut args = vec![
+        "locate",
+        "--method",
+        "cascade-aliked",
+        "--template",
+        template.to_str().unwrap(),
+    ];
+    args.extend(fragments.iter().map(|f| f.to_str().unwrap()));
+    let located = folio_with_env(&args, &env);
+    let stderr = String::from_utf8_lossy(&located.stderr);
+    assert!(located.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("aliked-lightglue cannot run") && stderr.contains("aliked-n16rot.onnx"),
+        "{stderr}"
+    );
+    let lines: Vec<Value> = String::from_utf8_lossy(&located.stdout)
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert!(lines.iter().all(|line| line["found"] == Value::Bool(true)), "{lines:?}");
 }

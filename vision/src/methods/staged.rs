@@ -4,6 +4,12 @@
 //! `cascade-aliked` is `cascade` then `aliked-lightglue`. The second
 //! method indexes the template only when a fragment first needs it, so a set that the first
 //! method places entirely costs nothing more.
+//!
+//! When the second method cannot run here (its models are not installed), the staged method
+//! still locates with the first alone and says so once, with the reason, as a warning: the
+//! default `folio locate` method is staged, and a machine without the learned models should
+//! still locate what SIFT can. `folio bench` reports such a method as missing instead, since it
+//! compares methods.
 
 use crate::cache::FeatureCache;
 use crate::matcher::{Matcher, TemplateIndex};
@@ -54,9 +60,21 @@ impl Matcher for Staged {
     }
 
     fn index_template(&self, template: &Template, cache: &FeatureCache) -> Result<Box<dyn TemplateIndex>, VisionError> {
+        let second_method = match self.second.missing() {
+            None => Some(Arc::clone(&self.second)),
+            Some(reason) => {
+                tracing::warn!(
+                    "{}: {} cannot run ({reason}); locating with {} alone",
+                    self.name,
+                    self.second.name(),
+                    self.first.name()
+                );
+                None
+            }
+        };
         Ok(Box::new(StagedIndex {
             first: self.first.index_template(template, cache)?,
-            second_method: Arc::clone(&self.second),
+            second_method,
             template: Template {
                 name: template.name.clone(),
                 gray: template.gray.try_clone()?,
@@ -71,7 +89,8 @@ impl Matcher for Staged {
 /// A template indexed by the first method, and by the second once a fragment needs it.
 struct StagedIndex {
     first: Box<dyn TemplateIndex>,
-    second_method: Arc<dyn Matcher>,
+    /// The second method, unless it cannot run here.
+    second_method: Option<Arc<dyn Matcher>>,
     template: Template,
     cache: FeatureCache,
     second: Option<Box<dyn TemplateIndex>>,
@@ -86,8 +105,8 @@ impl TemplateIndex for StagedIndex {
         match self.first.locate_checked(fragment)? {
             Some(located) => Ok(Some(located)),
             None => {
-                if self.second.is_none() {
-                    self.second = Some(self.second_method.index_template(&self.template, &self.cache)?);
+                if let (None, Some(method)) = (&self.second, &self.second_method) {
+                    self.second = Some(method.index_template(&self.template, &self.cache)?);
                 }
                 match self.second.as_mut() {
                     Some(second) => second.locate_checked(fragment),
