@@ -33,7 +33,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',')]
     documents: Vec<String>,
     /// Methods to compare (comma separated); see `folio methods`.
-    #[arg(long, value_delimiter = ',', default_value = "sift-bf,cascade")]
+    #[arg(long, value_delimiter = ',', default_value = "sift-bf,cascade-aliked")]
     methods: Vec<String>,
     /// Damage levels (comma separated): none, medium, strong, very-strong.
     #[arg(long, value_delimiter = ',', default_value = "none,medium,strong,very-strong")]

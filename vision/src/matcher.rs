@@ -9,8 +9,10 @@ use folio_core::Located;
 use opencv::prelude::MatTraitConst;
 use std::sync::Arc;
 
-/// The method `folio locate` uses when none is named.
-pub const DEFAULT_METHOD: &str = "cascade";
+/// The method `folio locate` uses when none is named: `cascade` (SIFT, verified), then
+/// ALIKED + LightGlue for the fragments it cannot verify (`cascade` alone, with a warning, where
+/// the ALIKED models are not installed).
+pub const DEFAULT_METHOD: &str = "cascade-aliked";
 
 /// A localisation method: turns a template into a searchable index.
 pub trait Matcher: Send + Sync {
