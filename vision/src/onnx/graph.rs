@@ -14,8 +14,8 @@ pub struct Graph {
     /// Every run hands the memory it took beyond ONNX Runtime's first arena chunk back at its
     /// end: the graphs run at a new size for every fragment and template, and the arena would
     /// otherwise keep the largest run's memory for the session's life (about 4 GB for ALIKED on
-    /// a 1600-pixel page; freeing it each run instead of using no arena costs about a tenth as
-    /// much system time).
+    /// a 1600-pixel page; freeing it each run costs about a fifth of the system time that using
+    /// no arena does).
     run_options: RunOptions,
     path: PathBuf,
 }
