@@ -239,11 +239,7 @@ fn the_aliked_runner_keeps_to_border_and_mask_refines_and_takes_small_images() {
         "soft-argmax moves keypoints off whole pixels"
     );
     assert!(found.scores.windows(2).all(|w| w[0] >= w[1]) && found.scores.iter().all(|&s| s > 0.2));
-    assert_eq!(found.descriptors.len(), found.points.len() * aliked::DESCRIPTOR_DIM);
-    for descriptor in found.descriptors.chunks(aliked::DESCRIPTOR_DIM) {
-        let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
-        assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
-    }
+    assert_unit_descriptors(&found, aliked::DESCRIPTOR_DIM);
     let masked = network
         .detect(&image, Some(&left_half_mask(width, height)), 300)
         .expect("detect");
@@ -325,11 +321,7 @@ fn the_superpoint_runner_decodes_a_graph_of_the_published_architecture() {
         assert_eq!((p.x.fract(), p.y.fract()), (0.0, 0.0), "keypoints are pixels");
     }
     assert!(found.scores.windows(2).all(|w| w[0] >= w[1]), "strongest first");
-    assert_eq!(found.descriptors.len(), found.points.len() * superpoint::DESCRIPTOR_DIM);
-    for descriptor in found.descriptors.chunks(superpoint::DESCRIPTOR_DIM) {
-        let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
-        assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
-    }
+    assert_unit_descriptors(&found, superpoint::DESCRIPTOR_DIM);
     let masked = network
         .detect(&image, Some(&left_half_mask(width, height)), 150)
         .expect("detect");
@@ -338,6 +330,15 @@ fn the_superpoint_runner_decodes_a_graph_of_the_published_architecture() {
         masked.points.iter().all(|p| p.x < (width / 2) as f32),
         "only where the mask is set"
     );
+}
+
+/// `found` has one descriptor of `dim` values per point, each of unit length.
+fn assert_unit_descriptors(found: &Keypoints, dim: usize) {
+    assert_eq!(found.descriptors.len(), found.points.len() * dim);
+    for descriptor in found.descriptors.chunks(dim) {
+        let norm = descriptor.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-4, "unit descriptors, got {norm}");
+    }
 }
 
 /// A mask of the left half of a `width` × `height` image.
