@@ -232,7 +232,8 @@ impl LearnedMethod {
     /// `disk-lightglue`: DISK with mutual nearest neighbours, then DISK's LightGlue around the
     /// three leading hypotheses when none verified well enough. DISK's U-Net runs at full
     /// resolution, several times slower than XFeat's, so fragment and template are seen at
-    /// half size, and LightGlue gets fewer points than LighterGlue.
+    /// half size, LightGlue gets fewer points than LighterGlue, and a pose verified at 0.15
+    /// ends the search, as for ALIKED.
     pub fn disk_lightglue() -> Self {
         let xfeat = Self::xfeat_lighterglue();
         Self {
@@ -242,6 +243,7 @@ impl LearnedMethod {
             template_scales: vec![0.5, 0.25, 0.125],
             working_scale: 0.5,
             refinement: xfeat.refinement.map(|r| LightGlueRefinement { top_k: 512, ..r }),
+            good_enough: 0.15,
             ..xfeat
         }
     }
@@ -426,7 +428,7 @@ impl TemplateIndex for LearnedIndex {
                 &template.descriptors,
                 method.features.descriptor_dim(),
                 method.min_similarity,
-            )?;
+            );
             if search.consider_pairs(
                 &pairs,
                 |a| map_point(&turned.fragment_t_turned, found.points[a]),
