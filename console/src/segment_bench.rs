@@ -23,8 +23,8 @@ pub struct SegmentBenchArgs {
     /// Folder of reference pages, `<type>/<name>.png|jpg`.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/references"))]
     references: PathBuf,
-    /// Methods (comma separated): u2netp, u2net, classical.
-    #[arg(long, value_delimiter = ',', default_value = "u2netp,u2net,classical")]
+    /// Methods (comma separated): u2netp-int8, u2netp, u2net, classical.
+    #[arg(long, value_delimiter = ',', default_value = "u2netp-int8,u2netp,u2net,classical")]
     methods: Vec<String>,
     /// Scenes to render and segment.
     #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u64).range(1..))]

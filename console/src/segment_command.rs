@@ -20,7 +20,8 @@ pub struct SegmentArgs {
     /// Folder for the cut-outs and fragments.json (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// u2netp, u2net or classical; default: u2netp when its model is installed, else classical.
+    /// u2netp-int8, u2netp, u2net or classical; default: u2netp-int8 when its model is
+    /// installed, else u2netp, else classical.
     #[arg(long)]
     method: Option<String>,
     /// CPU threads for the network.

@@ -32,7 +32,7 @@ fn segment_writes_a_cut_out_per_fragment_and_the_list() {
     let dir = tempfile::tempdir().unwrap();
     let (scene, count) = write_scene(dir.path());
     let scene_image = imgcodecs::imread(&scene, imgcodecs::IMREAD_COLOR).unwrap();
-    for (method, expected_method) in [(None, "u2netp"), (Some("classical"), "classical")] {
+    for (method, expected_method) in [(None, "u2netp-int8"), (Some("classical"), "classical")] {
         let out = dir.path().join(format!("out-{expected_method}"));
         let mut args = vec!["segment", scene.to_str().unwrap(), "--out", out.to_str().unwrap()];
         if let Some(method) = method {

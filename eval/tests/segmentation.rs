@@ -123,9 +123,10 @@ fn assert_finds_every_fragment(method: SegmentMethod, scene: &TableScene) {
 }
 
 #[test]
-fn the_classical_method_and_u2netp_find_every_fragment_of_a_scene() {
+fn the_classical_method_and_u2netp_in_fp32_and_8_bits_find_every_fragment_of_a_scene() {
     let params = SceneParams::default();
     let scene = render_scene(&pages(&params), 2026, &params).expect("scene");
     assert_finds_every_fragment(SegmentMethod::Classical, &scene);
     assert_finds_every_fragment(SegmentMethod::U2NetP, &scene);
+    assert_finds_every_fragment(SegmentMethod::U2NetPInt8, &scene);
 }

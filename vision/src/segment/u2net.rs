@@ -22,6 +22,8 @@ pub enum U2NetModel {
     Full,
     /// U²-NetP, 4.6 MB, the fast one.
     Small,
+    /// U²-NetP with 8-bit weights and activations (`scripts/models/quantize_u2net.py`).
+    SmallInt8,
 }
 
 impl U2NetModel {
@@ -30,6 +32,7 @@ impl U2NetModel {
         match self {
             Self::Full => "u2net.onnx",
             Self::Small => "u2netp.onnx",
+            Self::SmallInt8 => "u2netp-int8.onnx",
         }
     }
 }
@@ -43,7 +46,7 @@ impl U2Net {
     /// Loads `model` from `store`, to run on `threads` CPU threads.
     pub fn load(model: U2NetModel, store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
         Ok(Self {
-            graph: Graph::open(store, model.file_name(), threads)?,
+            graph: Graph::open_fixed_size(store, model.file_name(), threads)?,
         })
     }
 
