@@ -83,6 +83,7 @@ EXPORT_PACKAGES = [f"onnxruntime=={ORT_VERSION}", "kornia==0.7.2", "kornia-rs==0
                    "onnx==1.16.2", "protobuf==4.25.5", "ml_dtypes==0.4.1"]
 
 SCRIPTS = Path(__file__).resolve().parent
+DEBIAN_PYTHON = "/usr/bin/python3"
 REFERENCES = SCRIPTS.parent.parent / "data" / "references"
 
 # (store file name, the store file it is made from, script and its first arguments, licence):
@@ -92,7 +93,6 @@ DERIVED = [
     # reference pages; 2.2 times faster on the CPU.
     ("u2netp-int8.onnx", "u2netp.onnx", ["quantize_u2net.py", str(REFERENCES)], "MIT"),
 ]
-DEBIAN_PYTHON = "/usr/bin/python3"
 
 
 def say(message):
@@ -210,6 +210,16 @@ def export_environment():
     return python
 
 
+def run_script(python, script, paths, file_name):
+    """Runs one of the scripts beside this one (``script``: its name and first arguments, then
+    ``paths``) to make ``file_name``; on failure, exits with the end of its output."""
+    done = subprocess.run([str(python), str(SCRIPTS / script[0]), *script[1:], *paths], capture_output=True, text=True)
+    if done.returncode != 0:
+        # PyTorch's tracer warns at length; only the end of its output says what failed.
+        tail = "\n".join((done.stdout + done.stderr).strip().splitlines()[-15:])
+        raise SystemExit(f"models: scripts/models/{script[0]} failed for {file_name}:\n{tail}")
+
+
 def export_models(store, manifest):
     pending = [entry for entry in EXPORTS if not is_current(store, manifest.get(entry[0]))]
     for file_name, *_ in EXPORTS:
@@ -236,12 +246,7 @@ def export_models(store, manifest):
                     unpacked[(package, version)] = download_dir / "package"
                 inputs = [str(unpacked[(package, version)])]
             out = Path(scratch) / file_name
-            exported = subprocess.run([str(python), str(SCRIPTS / script[0]), *script[1:], *inputs, str(out)],
-                                      capture_output=True, text=True)
-            if exported.returncode != 0:
-                # PyTorch's tracer warns at length; only the end of its output says what failed.
-                tail = "\n".join((exported.stdout + exported.stderr).strip().splitlines()[-15:])
-                raise SystemExit(f"models: scripts/models/{script[0]} failed for {file_name}:\n{tail}")
+            run_script(python, script, [*inputs, str(out)], file_name)
             subprocess.run([str(python), str(SCRIPTS / "check_export.py"), str(out), str(tolerance)], check=True)
             store.mkdir(parents=True, exist_ok=True)
             shutil.move(str(out), store / file_name)
@@ -258,11 +263,7 @@ def derive_models(store, manifest):
         python = export_environment()
         with tempfile.TemporaryDirectory() as scratch:
             out = Path(scratch) / file_name
-            made = subprocess.run([str(python), str(SCRIPTS / script[0]), *script[1:], str(store / source), str(out)],
-                                  capture_output=True, text=True)
-            if made.returncode != 0:
-                tail = "\n".join((made.stdout + made.stderr).strip().splitlines()[-15:])
-                raise SystemExit(f"models: scripts/models/{script[0]} failed for {file_name}:\n{tail}")
+            run_script(python, script, [str(store / source), str(out)], file_name)
             shutil.move(str(out), store / file_name)
         record(store, manifest, file_name, licence, f"made here from {source} by scripts/models/{script[0]}")
 
