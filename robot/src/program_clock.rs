@@ -5,7 +5,7 @@
 use std::time::{Duration, Instant};
 
 /// RTDE's runtime state of a playing program.
-const PLAYING: u32 = 2;
+pub const PLAYING: u32 = 2;
 
 /// A program must start playing within this long of being sent.
 pub const START_DEADLINE: Duration = Duration::from_secs(2);

@@ -15,16 +15,6 @@ use std::time::{Duration, Instant};
 
 const THICKNESS: f64 = 0.0002;
 
-/// The tests of this file run one at a time. Run in parallel on 2 cores, the connection-loss
-/// test laid its fragment at the pick instead of the target about one run in three (never when
-/// run alone); that is a timing dependence of the executor or the simulator under load that is
-/// not understood yet, and this keeps it out of the suite until it is.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
 fn cell_with_fragment(last_octet: u8, centre: [f64; 2], yaw_rad: f64) -> Ursim {
     let sim = Ursim::start(&common::config(last_octet)).unwrap();
     {
@@ -57,7 +47,6 @@ fn config() -> PickPlaceConfig {
 
 #[test]
 fn a_fragment_is_picked_turned_and_laid_on_its_target() {
-    let _serial = one_at_a_time();
     let sim = cell_with_fragment(81, [0.25, -0.2], 0.3);
     let pick = TablePose {
         position: [0.25, -0.2, THICKNESS],
@@ -91,7 +80,6 @@ fn a_fragment_is_picked_turned_and_laid_on_its_target() {
 
 #[test]
 fn a_pick_where_nothing_lies_is_reported_and_the_arm_backs_off() {
-    let _serial = one_at_a_time();
     let sim = cell_with_fragment(82, [0.25, -0.2], 0.0);
     let empty = TablePose {
         position: [0.15, -0.3, THICKNESS],
@@ -114,7 +102,6 @@ fn a_pick_where_nothing_lies_is_reported_and_the_arm_backs_off() {
 
 #[test]
 fn reaching_the_fragment_with_the_air_off_presses_it_and_lifts_nothing() {
-    let _serial = one_at_a_time();
     let sim = cell_with_fragment(83, [0.25, -0.2], 0.0);
     let on_it = folio_robot::pick_place::tool_down(nalgebra::Vector3::new(0.25, -0.2, THICKNESS), 0.0).0;
     let above = folio_robot::pick_place::tool_down(nalgebra::Vector3::new(0.25, -0.2, 0.05), 0.0).0;
@@ -175,7 +162,6 @@ impl Relay {
 
 #[test]
 fn a_connection_lost_while_carrying_is_reported_and_the_carry_resumed() {
-    let _serial = one_at_a_time();
     use folio_robot::pick_place::executor::Progress;
     let sim = cell_with_fragment(84, [0.25, -0.2], 0.0);
     let pick = TablePose {

@@ -10,7 +10,7 @@ use super::{PickPlacePlan, Waypoint};
 use crate::client::dashboard::DashboardClient;
 use crate::client::script::ScriptClient;
 use crate::client::ClientError;
-use crate::program_clock::{ProgramClock, ProgramState};
+use crate::program_clock::{ProgramClock, ProgramState, PLAYING, START_DEADLINE};
 use crate::rtde::client::{Recipe, RtdeClient};
 use crate::rtde::{RtdeError, Value};
 use crate::urscript;
@@ -216,6 +216,7 @@ impl Cell {
         mut each: impl FnMut(&mut Self, &Watch) -> Result<(), ExecError>,
     ) -> Result<Watch, ExecError> {
         let body: Vec<String> = moves.iter().map(Waypoint::movel_call).collect();
+        self.stop_playing_program(phase)?;
         self.scripts
             .send_program(&urscript::program("folio_pick_place", &body))?;
         let mut clock = ProgramClock::start(PHASE_DEADLINE);
@@ -235,6 +236,25 @@ impl Cell {
                 }
             }
         }
+    }
+
+    /// Stops a program that is still playing (one a lost connection left running; on resuming
+    /// it is still carrying the arm) and waits until the controller reports it stopped. Its
+    /// "playing" would otherwise be taken for the next program's, and the controller's moment
+    /// between the two programs for that program's end.
+    fn stop_playing_program(&mut self, phase: &'static str) -> Result<(), ExecError> {
+        if self.watch(phase)?.runtime_state != PLAYING {
+            return Ok(());
+        }
+        // It may end by itself before the command arrives, which then fails; the samples say.
+        let _ = self.dashboard.stop();
+        let until = Instant::now() + START_DEADLINE;
+        while self.watch(phase)?.runtime_state == PLAYING {
+            if Instant::now() >= until {
+                return Err(ExecError::Deadline(phase));
+            }
+        }
+        Ok(())
     }
 
     /// Reads the stream for `seconds` (so that it does not back up) and returns the last sample.
