@@ -198,10 +198,21 @@ impl Cell {
     /// Switches the air and waits until the controller reports the valve output switched.
     fn switch_air_and_confirm(&mut self, on: bool) -> Result<(), ExecError> {
         self.set_air(on)?;
+        self.watch_until("switching the air", VALVE_DEADLINE, |watch| watch.air_on == on)
+    }
+
+    /// Reads the stream until a sample satisfies `done`; a deadline error for `phase` when
+    /// none has within `deadline`.
+    fn watch_until(
+        &mut self,
+        phase: &'static str,
+        deadline: Duration,
+        done: impl Fn(&Watch) -> bool,
+    ) -> Result<(), ExecError> {
         let asked = Instant::now();
-        while self.watch("switching the air")?.air_on != on {
-            if asked.elapsed() > VALVE_DEADLINE {
-                return Err(ExecError::Deadline("switching the air"));
+        while !done(&self.watch(phase)?) {
+            if asked.elapsed() > deadline {
+                return Err(ExecError::Deadline(phase));
             }
         }
         Ok(())
@@ -248,13 +259,7 @@ impl Cell {
         }
         // It may end by itself before the command arrives, which then fails; the samples say.
         let _ = self.dashboard.stop();
-        let until = Instant::now() + START_DEADLINE;
-        while self.watch(phase)?.runtime_state == PLAYING {
-            if Instant::now() >= until {
-                return Err(ExecError::Deadline(phase));
-            }
-        }
-        Ok(())
+        self.watch_until(phase, START_DEADLINE, |watch| watch.runtime_state != PLAYING)
     }
 
     /// Reads the stream for `seconds` (so that it does not back up) and returns the last sample.

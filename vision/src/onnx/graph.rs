@@ -11,34 +11,30 @@ use std::path::{Path, PathBuf};
 /// An opened model file.
 pub struct Graph {
     session: Session,
-    /// For graphs opened with [`Graph::open`], every run hands the memory it took beyond ONNX
-    /// Runtime's first arena chunk back at its end: those graphs run at a new size for every
-    /// fragment and template, and the arena would otherwise keep the largest run's memory for
-    /// the session's life (about 4 GB for ALIKED on a 1600-pixel page; freeing it each run
-    /// costs about a fifth of the system time that using no arena does).
+    /// For a graph with an input of varying size, every run hands the memory it took beyond
+    /// ONNX Runtime's first arena chunk back at its end: those graphs run at a new size for
+    /// every fragment and template, and the arena would otherwise keep the largest run's memory
+    /// for the session's life (about 4 GB for ALIKED on a 1600-pixel page; freeing it each run
+    /// costs about a fifth of the system time that using no arena does). A graph whose inputs
+    /// all have one size (U²-Net's 320×320) keeps its arena: shrinking it cost U²-NetP about 50
+    /// of its 150 ms per frame.
     run_options: RunOptions,
     path: PathBuf,
 }
 
 impl Graph {
-    /// Opens `file` of `store`, a graph whose inputs change size from run to run, to run on
-    /// `threads` CPU threads.
+    /// Opens `file` of `store`, to run on `threads` CPU threads.
     pub fn open(store: &ModelStore, file: &str, threads: usize) -> Result<Self, VisionError> {
-        Self::open_with_arena(store, file, threads, ArenaUse::ShrinkAfterEachRun)
-    }
-
-    /// Opens `file` of `store`, a graph whose inputs have one size (U²-Net's 320×320), to run
-    /// on `threads` CPU threads. Its arena keeps its memory between runs: shrinking it cost
-    /// U²-NetP about 50 of its 150 ms per frame.
-    pub fn open_fixed_size(store: &ModelStore, file: &str, threads: usize) -> Result<Self, VisionError> {
-        Self::open_with_arena(store, file, threads, ArenaUse::Keep)
-    }
-
-    fn open_with_arena(store: &ModelStore, file: &str, threads: usize, arena: ArenaUse) -> Result<Self, VisionError> {
         let path = store.model_path(file)?;
         let session = open_session(&path, threads)?;
         let mut run_options = RunOptions::new().map_err(model_error(&path))?;
-        if arena == ArenaUse::ShrinkAfterEachRun {
+        let one_size = session.inputs().iter().all(|input| {
+            input
+                .dtype()
+                .tensor_shape()
+                .is_some_and(|shape| shape.iter().all(|&side| side >= 0))
+        });
+        if !one_size {
             run_options
                 .set("memory.enable_memory_arena_shrinkage", "cpu:0")
                 .map_err(model_error(&path))?;
@@ -100,15 +96,6 @@ impl Graph {
             problem: problem.to_string(),
         }
     }
-}
-
-/// What a graph's runs do with ONNX Runtime's CPU memory arena.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ArenaUse {
-    /// Memory beyond the first chunk is freed at the end of each run.
-    ShrinkAfterEachRun,
-    /// The arena keeps what it grew to.
-    Keep,
 }
 
 /// An output's values in order, for [`Graph::run_image`]'s reader (ONNX Runtime's outputs are

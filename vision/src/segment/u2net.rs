@@ -46,7 +46,7 @@ impl U2Net {
     /// Loads `model` from `store`, to run on `threads` CPU threads.
     pub fn load(model: U2NetModel, store: &ModelStore, threads: usize) -> Result<Self, VisionError> {
         Ok(Self {
-            graph: Graph::open_fixed_size(store, model.file_name(), threads)?,
+            graph: Graph::open(store, model.file_name(), threads)?,
         })
     }
 
