@@ -2,16 +2,19 @@
 # Speed benchmark of `folio locate` against the straightforward OpenCV-Python script
 # (scripts/opencv_python_locate.py), timed in the same run on the same 100 fragments.
 #
-#   scripts/speed-benchmark.sh [PAGE] [COUNT]
+#   scripts/speed-benchmark.sh [PAGE] [COUNT] [METHOD]
 #
 # Builds the release binary, tears COUNT fragments (default 100) from PAGE (default the 1882
 # letter) at 1600 px, warms folio's template cache once, then times 3 whole calls of each side
 # and prints a Markdown summary: wall time per call (median of 3), folio's median time per
-# fragment with the template cached, and how many fragments each side located within 8 px.
+# fragment with the template cached (median of the 3 calls' medians), and how many fragments
+# each side located within 8 px. METHOD is a `folio locate --method` (default: its default).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 page=${1:-data/references/handwritten/letter-1882.jpg}
 count=${2:-100}
+method_args=()
+if [ -n "${3:-}" ]; then method_args=(--method "$3"); fi
 runs=3
 python=/usr/bin/python3   # Debian's python3-opencv belongs to the system interpreter
 
@@ -24,21 +27,21 @@ export FOLIO_CACHE_DIR="$work/cache" RUST_LOG=warn
 
 "$folio" tear --page "$page" --count "$count" --rotate --out "$work/f" >&2
 fragments=("$work"/f/fragment-*.png)
-"$folio" locate --template "$work/f/template.png" "${fragments[@]}" >/dev/null   # fills the cache
+"$folio" locate "${method_args[@]}" --template "$work/f/template.png" "${fragments[@]}" >/dev/null   # fills the cache
 
 now() { date +%s%N; }
 for run in $(seq "$runs"); do
     start=$(now)
-    "$folio" locate --template "$work/f/template.png" "${fragments[@]}" >"$work/folio-$run.jsonl"
+    "$folio" locate "${method_args[@]}" --template "$work/f/template.png" "${fragments[@]}" >"$work/folio-$run.jsonl"
     echo "folio $(($(now) - start))" >>"$work/times"
     start=$(now)
     "$python" scripts/opencv_python_locate.py "$work/f/template.png" "${fragments[@]}" >"$work/python-$run.jsonl"
     echo "python $(($(now) - start))" >>"$work/times"
 done
 
-"$python" - "$work" "$runs" "$page" <<'PY'
+"$python" - "$work" "$runs" "$page" "${3:-the default method}" <<'PY'
 import json, statistics, sys, cv2
-work, runs, page = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+work, runs, page, method = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 times = {}
 for line in open(f"{work}/times"):
     side, seconds = line.split()
@@ -62,11 +65,13 @@ def good(path):
         n += err <= 8.0
     return n
 
-per_fragment = statistics.median(json.loads(l)["ms"] for l in open(f"{work}/folio-1.jsonl"))
+per_fragment = statistics.median(
+    statistics.median(json.loads(l)["ms"] for l in open(f"{work}/folio-{run}.jsonl")) for run in range(1, runs + 1)
+)
 print(f"Page: `{page}` at 1600 px, {len(truth)} fragments (rotated, undamaged), {runs} runs each side.\n")
 print("| | wall time per call (median) | located within 8 px |")
 print("|---|---|---|")
-print(f"| `folio locate` (default method, template cached) | {statistics.median(times['folio']):.2f} s | {good(f'{work}/folio-1.jsonl')}/{len(truth)} |")
+print(f"| `folio locate` ({method}, template cached) | {statistics.median(times['folio']):.2f} s | {good(f'{work}/folio-1.jsonl')}/{len(truth)} |")
 print(f"| OpenCV-Python SIFT + FLANN + RANSAC | {statistics.median(times['python']):.2f} s | {good(f'{work}/python-1.jsonl')}/{len(truth)} |")
 print(f"\n`folio locate` median time per fragment, template cached: {per_fragment:.1f} ms")
 PY

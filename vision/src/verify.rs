@@ -106,8 +106,9 @@ impl VerificationPyramid {
         if inside == 0.0 || (core::count_non_zero(&valid)? as f64) < MIN_ON_PAGE * inside {
             return Ok(-1.0);
         }
-        let fragment_detail = high_pass(gray, &valid)?;
-        let template_detail = high_pass(&warped, &valid)?;
+        let masked_blur = MaskedBlur::new(&valid)?;
+        let fragment_detail = masked_blur.high_pass(gray)?;
+        let template_detail = masked_blur.high_pass(&warped)?;
         let compared = template_structure(&template_detail, &valid)?;
         masked_correlation(&fragment_detail, &template_detail, &compared)
     }
@@ -140,28 +141,45 @@ fn template_structure(template_detail: &Mat, valid: &Mat) -> Result<Mat, VisionE
     Ok(compared)
 }
 
-/// `image − blur(image)`, where the blur averages only pixels inside `mask`.
-fn high_pass(image: &Mat, mask: &Mat) -> Result<Mat, VisionError> {
-    let mut image_f = Mat::default();
-    image.convert_to(&mut image_f, core::CV_32F, 1.0, 0.0)?;
-    let mut mask_f = Mat::default();
-    mask.convert_to(&mut mask_f, core::CV_32F, 1.0 / 255.0, 0.0)?;
-    let mut weighted = Mat::default();
-    core::multiply_def(&image_f, &mask_f, &mut weighted)?;
-    let blur = |src: &Mat| -> Result<Mat, VisionError> {
-        let mut out = Mat::default();
-        imgproc::gaussian_blur_def(src, &mut out, Size::new(0, 0), HIGH_PASS_SIGMA)?;
-        Ok(out)
-    };
-    let mut local_mean = Mat::default();
-    core::divide2_def(
-        &blur(&weighted)?,
-        &(blur(&mask_f)? + Scalar::all(1e-6)).into_result()?.to_mat()?,
-        &mut local_mean,
-    )?;
-    let mut detail = Mat::default();
-    core::subtract_def(&image_f, &local_mean, &mut detail)?;
-    Ok(detail)
+/// A Gaussian blur that averages only the pixels inside a mask; the mask's part (its own blur)
+/// is computed once for the fragment and the template sides.
+struct MaskedBlur {
+    /// The mask as 0.0 / 1.0.
+    weights: Mat,
+    /// The blurred weights (plus a tiny constant, to divide by).
+    blurred_weights: Mat,
+}
+
+impl MaskedBlur {
+    fn new(mask: &Mat) -> Result<Self, VisionError> {
+        let mut weights = Mat::default();
+        mask.convert_to(&mut weights, core::CV_32F, 1.0 / 255.0, 0.0)?;
+        let blurred_weights = (blur(&weights)? + Scalar::all(1e-6)).into_result()?.to_mat()?;
+        Ok(Self {
+            weights,
+            blurred_weights,
+        })
+    }
+
+    /// `image − blur(image)`, the blur averaging only pixels inside the mask.
+    fn high_pass(&self, image: &Mat) -> Result<Mat, VisionError> {
+        let mut image_f = Mat::default();
+        image.convert_to(&mut image_f, core::CV_32F, 1.0, 0.0)?;
+        let mut weighted = Mat::default();
+        core::multiply_def(&image_f, &self.weights, &mut weighted)?;
+        let mut local_mean = Mat::default();
+        core::divide2_def(&blur(&weighted)?, &self.blurred_weights, &mut local_mean)?;
+        let mut detail = Mat::default();
+        core::subtract_def(&image_f, &local_mean, &mut detail)?;
+        Ok(detail)
+    }
+}
+
+/// The high-pass's Gaussian blur.
+fn blur(src: &Mat) -> Result<Mat, VisionError> {
+    let mut out = Mat::default();
+    imgproc::gaussian_blur_def(src, &mut out, Size::new(0, 0), HIGH_PASS_SIGMA)?;
+    Ok(out)
 }
 
 /// Pearson correlation of two `CV_32F` images over the pixels where `mask` is set.

@@ -14,7 +14,7 @@
 use super::mutual_nn::{mutual_best, Pair};
 use crate::onnx::{Graph, ModelStore};
 use crate::VisionError;
-use ndarray::{Array2, Array3, ArrayView2};
+use ndarray::{s, Array2, Array3, ArrayView2};
 use opencv::core::Point2f;
 
 /// One image's keypoints as a matcher sees them.
@@ -177,7 +177,7 @@ fn normalised_keypoints(points: &[Point2f], (width, height): (i32, i32), factor:
 /// "unmatched", which are never chosen) whose probability exceeds `min_probability`.
 fn mutual_matches(log_assignment: ArrayView2<f32>, min_probability: f32) -> Vec<Pair> {
     let (m, n) = (log_assignment.nrows() - 1, log_assignment.ncols() - 1);
-    mutual_best(m, n, |i, j| log_assignment[(i, j)])
+    mutual_best(log_assignment.slice(s![..m, ..n]))
         .into_iter()
         .map(|pair| Pair {
             score: pair.score.exp(),

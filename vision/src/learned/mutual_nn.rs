@@ -1,7 +1,9 @@
 //! Mutual nearest neighbours of L2-normalised descriptors by cosine similarity: `i` of `a` and
 //! `j` of `b` are paired when each is the other's most similar.
 
-use ndarray::Array2;
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
+use ndarray::ArrayView2;
 
 /// One pair: indices into `a` and `b`, and how strongly they match.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -15,55 +17,182 @@ pub struct Pair {
     pub score: f32,
 }
 
+/// Descriptors of `b` whose similarities to all of `a` are computed and scanned together: a
+/// block of the table (4 MB for a fragment's 1024 points) stays in cache from product to scan.
+const BLOCK: usize = 1024;
+
 /// The mutual nearest neighbours between `a` and `b` (row-major, `dim` values per descriptor)
-/// with a similarity of at least `min_similarity`. The similarities are one matrix product
-/// (ndarray's, on `matrixmultiply`'s SIMD kernels: OpenCV's `gemm` goes to Debian's reference
-/// BLAS, which took half of `xfeat-mnn`'s time).
+/// with a similarity of at least `min_similarity`, in the order of `a`.
+///
+/// The similarities are matrix products of all of `a` against blocks of `b`, read in place
+/// from both descriptor lists and scanned block by block. The products are faer's: OpenCV's
+/// `gemm` goes to Debian's reference BLAS (it took half of `xfeat-mnn`'s time), and faer is
+/// about twice as fast as ndarray's `matrixmultiply`. They run on one core: a second gained
+/// nothing on 2 cores, where ONNX Runtime's threads wait on the other.
 pub fn mutual_nearest(a: &[f32], b: &[f32], dim: usize, min_similarity: f32) -> Vec<Pair> {
-    if dim == 0 || a.len() < dim || b.len() < dim {
+    let (Some(count_a), Some(count_b)) = (whole_descriptors(a, dim), whole_descriptors(b, dim)) else {
         return Vec::new();
-    }
-    let (count_a, count_b) = (a.len() / dim, b.len() / dim);
-    let (rows_a, rows_b) = (descriptor_rows(a, count_a, dim), descriptor_rows(b, count_b, dim));
-    let similarity = rows_a.dot(&rows_b.t());
-    mutual_best(count_a, count_b, |i, j| similarity[(i, j)])
-        .into_iter()
-        .filter(|pair| pair.score >= min_similarity)
-        .collect()
-}
-
-/// The first `count` descriptors of `dim` values as the rows of a matrix.
-fn descriptor_rows(values: &[f32], count: usize, dim: usize) -> Array2<f32> {
-    Array2::from_shape_fn((count, dim), |(row, column)| values[row * dim + column])
-}
-
-/// The pairs (i, j) of a `rows` × `columns` score table where `score(i, j)` is the highest of
-/// both row i and column j (the first such on ties), with that score.
-pub fn mutual_best(rows: usize, columns: usize, score: impl Fn(usize, usize) -> f32) -> Vec<Pair> {
-    let mut best_of_row = vec![(usize::MAX, f32::NEG_INFINITY); rows];
-    let mut best_of_column = vec![(usize::MAX, f32::NEG_INFINITY); columns];
-    for (i, row_best) in best_of_row.iter_mut().enumerate() {
-        for (j, column_best) in best_of_column.iter_mut().enumerate() {
-            let value = score(i, j);
-            if value > row_best.1 {
-                *row_best = (j, value);
-            }
-            if value > column_best.1 {
-                *column_best = (i, value);
-            }
+    };
+    let rows_a = MatRef::from_row_major_slice(&a[..count_a * dim], count_a, dim);
+    // Column k of the block: the similarities of one descriptor of `b` to all of `a`, scanned
+    // as a row of the transposed table.
+    let mut block = Mat::<f32>::zeros(count_a, BLOCK.min(count_b));
+    let mut scan = BestScan::new(count_a);
+    for first in (0..count_b).step_by(BLOCK) {
+        let columns = BLOCK.min(count_b - first);
+        let rows_b = MatRef::from_row_major_slice(&b[first * dim..(first + columns) * dim], columns, dim);
+        matmul(
+            block.as_mut().subcols_mut(0, columns),
+            Accum::Replace,
+            rows_a,
+            rows_b.transpose(),
+            1.0,
+            Par::Seq,
+        );
+        for k in 0..columns {
+            scan.add_row(block.col_as_slice(k));
         }
     }
-    best_of_row
-        .iter()
-        .enumerate()
-        .filter(|&(i, &(j, _))| j != usize::MAX && best_of_column[j].0 == i)
-        .map(|(i, &(j, score))| Pair { a: i, b: j, score })
-        .collect()
+    let mut pairs: Vec<Pair> = scan
+        .mutual_pairs()
+        .into_iter()
+        .filter(|pair| pair.score >= min_similarity)
+        .map(|pair| Pair {
+            a: pair.b,
+            b: pair.a,
+            score: pair.score,
+        })
+        .collect();
+    pairs.sort_by_key(|pair| pair.a);
+    pairs
+}
+
+/// How many whole descriptors of `dim` values `values` holds; `None` when not one.
+fn whole_descriptors(values: &[f32], dim: usize) -> Option<usize> {
+    values.len().checked_div(dim).filter(|&count| count > 0)
+}
+
+/// The pairs (i, j) of a score table where entry (i, j) is the highest of both row i and
+/// column j (the first such on ties), with that score.
+pub fn mutual_best(table: ArrayView2<'_, f32>) -> Vec<Pair> {
+    let mut scan = BestScan::new(table.ncols());
+    for row in table.rows() {
+        match row.as_slice() {
+            Some(values) => scan.add_row(values),
+            None => scan.add_row(&row.to_vec()),
+        }
+    }
+    scan.mutual_pairs()
+}
+
+/// Lanes of the vectorised maxima.
+const LANES: usize = 16;
+
+/// The best entries of a score table read one row at a time: each row's first highest entry,
+/// and each column's highest value so far with the first row that has it.
+struct BestScan {
+    row_best: Vec<(usize, f32)>,
+    column_highest: Vec<f32>,
+    column_first_row: Vec<u32>,
+}
+
+impl BestScan {
+    fn new(columns: usize) -> Self {
+        Self {
+            row_best: Vec::new(),
+            column_highest: vec![f32::NEG_INFINITY; columns],
+            column_first_row: vec![u32::MAX; columns],
+        }
+    }
+
+    /// Reads the next row. The maxima are taken lane by lane, with selects rather than
+    /// branches, so that the compiler turns them into vector instructions.
+    fn add_row(&mut self, values: &[f32]) {
+        let i = self.row_best.len() as u32;
+        let mut lanes = [f32::NEG_INFINITY; LANES];
+        let whole = values.len() / LANES * LANES;
+        for ((chunk, highest), first_row) in values
+            .chunks_exact(LANES)
+            .zip(self.column_highest.chunks_exact_mut(LANES))
+            .zip(self.column_first_row.chunks_exact_mut(LANES))
+        {
+            for k in 0..LANES {
+                let value = chunk[k];
+                let higher = value > highest[k];
+                highest[k] = if higher { value } else { highest[k] };
+                first_row[k] = if higher { i } else { first_row[k] };
+                lanes[k] = if value > lanes[k] { value } else { lanes[k] };
+            }
+        }
+        for ((&value, highest), first_row) in values[whole..]
+            .iter()
+            .zip(&mut self.column_highest[whole..])
+            .zip(&mut self.column_first_row[whole..])
+        {
+            if value > *highest {
+                *highest = value;
+                *first_row = i;
+            }
+            lanes[0] = if value > lanes[0] { value } else { lanes[0] };
+        }
+        let row_highest = lanes
+            .into_iter()
+            .fold(f32::NEG_INFINITY, |a, b| if b > a { b } else { a });
+        let first_at = values
+            .iter()
+            .position(|&value| value == row_highest && value > f32::NEG_INFINITY)
+            .unwrap_or(usize::MAX);
+        self.row_best.push((first_at, row_highest));
+    }
+
+    /// The rows whose best column has them as its first highest row.
+    fn mutual_pairs(self) -> Vec<Pair> {
+        self.row_best
+            .into_iter()
+            .enumerate()
+            .filter(|&(i, (j, _))| j != usize::MAX && self.column_first_row[j] as usize == i)
+            .map(|(i, (j, score))| Pair { a: i, b: j, score })
+            .collect()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::array;
+
+    /// The definition, one entry at a time: the first best of each row and of each column.
+    fn plain_mutual_best(rows: usize, columns: usize, score: impl Fn(usize, usize) -> f32) -> Vec<Pair> {
+        let best_of = |count: usize, value: &dyn Fn(usize) -> f32| {
+            (0..count).fold((usize::MAX, f32::NEG_INFINITY), |best, k| {
+                if value(k) > best.1 {
+                    (k, value(k))
+                } else {
+                    best
+                }
+            })
+        };
+        (0..rows)
+            .filter_map(|i| {
+                let (j, value) = best_of(columns, &|j| score(i, j));
+                (j != usize::MAX && best_of(rows, &|k| score(k, j)).0 == i).then_some(Pair {
+                    a: i,
+                    b: j,
+                    score: value,
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn ties_go_to_the_first_row_and_column() {
+        // Row 0 ties between columns 0 and 2; column 0 ties between rows 0 and 1.
+        let table = array![[0.9, 0.1, 0.9], [0.9, 0.2, 0.3], [0.1, 0.5, 0.4]];
+        let pairs = mutual_best(table.view());
+        let expected = plain_mutual_best(3, 3, |i, j| table[(i, j)]);
+        assert_eq!(pairs, expected);
+        assert_eq!(pairs.iter().map(|p| (p.a, p.b)).collect::<Vec<_>>(), [(0, 0), (2, 1)]);
+    }
 
     #[test]
     fn only_mutual_best_matches_above_the_floor_are_paired() {
@@ -89,7 +218,7 @@ mod tests {
             values
         };
         let (a, b) = (unit(300), unit(700));
-        let plain = mutual_best(300, 700, |i, j| {
+        let plain = plain_mutual_best(300, 700, |i, j| {
             a[i * dim..(i + 1) * dim]
                 .iter()
                 .zip(&b[j * dim..(j + 1) * dim])

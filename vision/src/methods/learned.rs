@@ -4,12 +4,16 @@
 //! `xfeat-lighterglue`, `disk-lightglue`, `aliked-lightglue` and `superpoint-superglue` add the
 //! network's learned matcher ([`crate::learned::glue`]) where that is not enough.
 //!
-//! Neither network is rotation- or scale-invariant, so both are searched. The template's features
+//! No network is rotation- or scale-invariant, so both are searched. The template's features
 //! are computed once at full, half and quarter size and pooled (points mapped back to full-size
 //! template pixels), which covers fragments down to a quarter of the template's scale. The
-//! fragment is tried turned by 0, 90, 180 and 270 degrees, then by the diagonals (XFeat
-//! tolerates about 20 degrees), enlarged first when it is small ([`super::turned_search`]), and
-//! the best-verified pose wins. A pose that verifies well enough ends the search early.
+//! fragment, enlarged first when it is small ([`super::turned_search`]), is tried at several
+//! turns (the networks tolerate about 20 degrees) and the best-verified pose wins; a pose that
+//! verifies well enough ends the search early. Mostly the template is upright and the fragment
+//! is turned by 0, 90, 180 and 270 degrees, then by the diagonals. `xfeat-mnn` indexes its
+//! template at the four right angles as well (each turn matched on its own), so the fragment
+//! needs only two turns, upright and at 45 degrees, and one more, turned by the pose found,
+//! when that pose came from views turned far apart.
 //!
 //! LighterGlue matching a small fragment against the whole page does poorly: most template
 //! points have no counterpart and its positional encoding sees one page-sized image. So the
@@ -26,7 +30,7 @@ use crate::learned::aliked::{self, Aliked, AlikedVariant};
 use crate::learned::disk::{self, Disk};
 use crate::learned::glue::{Glue, GlueKind, KeypointSet};
 use crate::learned::keypoints::Keypoints;
-use crate::learned::mutual_nn::mutual_nearest;
+use crate::learned::mutual_nn::{mutual_nearest, Pair};
 use crate::learned::superpoint::{self, SuperPoint};
 use crate::learned::xfeat::{self, XFeat};
 use crate::matcher::{Matcher, TemplateIndex};
@@ -40,6 +44,8 @@ use opencv::core::{self, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::ops::Range;
 
 /// The LighterGlue model file in the store.
 pub const LIGHTERGLUE_FILE: &str = "xfeat-lighterglue.onnx";
@@ -49,6 +55,11 @@ pub const DISK_LIGHTGLUE_FILE: &str = "disk-lightglue.onnx";
 pub const ALIKED_LIGHTGLUE_FILE: &str = "aliked-lightglue.onnx";
 /// SuperGlue's model file in the store (the official weights, exported by the user).
 pub const SUPERGLUE_FILE: &str = "superglue.onnx";
+
+/// The right angles, degrees.
+const RIGHT_ANGLES: [f64; 4] = [0.0, 90.0, 180.0, 270.0];
+/// The diagonals, degrees.
+const DIAGONALS: [f64; 4] = [45.0, 135.0, 225.0, 315.0];
 
 /// Which network finds and describes the keypoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -162,6 +173,11 @@ pub struct LearnedMethod {
     pub fragment_top_k: usize,
     /// Template sizes whose features are pooled.
     pub template_scales: Vec<f64>,
+    /// Turns of the template whose features are pooled too, degrees (each size at each turn).
+    /// Every turn of the fragment is then matched against all of them at once, so that
+    /// `turns_deg` needs to cover only the angles between them: one network run on the
+    /// fragment instead of one per right angle, for a product against four times the points.
+    pub template_turns_deg: Vec<f64>,
     /// Fragments are resized by this factor before the network sees them, or enlarged to
     /// `min_fragment_side_px`; the template sizes should be as much smaller.
     pub working_scale: f64,
@@ -173,9 +189,15 @@ pub struct LearnedMethod {
     /// Fit of fragment pixels to template pixels.
     pub ransac: RansacParams,
     /// Turns of the fragment tried, in order, degrees; the search stops at the first that
-    /// verifies well enough. The right angles come first; the diagonals catch fragments turned
-    /// too far from all four for XFeat.
+    /// verifies well enough. With an upright template the right angles come first and the
+    /// diagonals catch fragments turned too far from all four for the network; with the
+    /// template at the four right angles, the fragment upright and at 45° do the same.
     pub turns_deg: Vec<f64>,
+    /// A best pose whose angle is further than this from every pairing of a fragment turn
+    /// tried and a template turn (degrees) came from features seen turned that far apart, and
+    /// has few inliers and an imprecise angle: the fragment is then matched once more, turned
+    /// upright by that angle. `None`: never.
+    pub realign_beyond_deg: Option<f64>,
     /// Hypotheses per turn of the fragment.
     pub max_hypotheses: usize,
     /// A pose verified at least this well ends the search.
@@ -187,17 +209,19 @@ pub struct LearnedMethod {
 }
 
 impl LearnedMethod {
-    /// `xfeat-mnn`: XFeat and mutual nearest neighbours only.
+    /// `xfeat-mnn`: XFeat and mutual nearest neighbours only. XFeat is cheap enough on a page
+    /// to index the template at the four right angles, which leaves two turns of the fragment.
     pub fn xfeat_mnn() -> Self {
         Self {
             name: "xfeat-mnn",
-            summary: "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes, fragment at up to 8 turns, verified",
+            summary: "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes and 4 right angles, fragment upright and at 45 degrees, verified",
             features: FeatureNetwork::XFeat,
             min_similarity: 0.5,
             refinement: None,
             template_top_k: 4096,
             fragment_top_k: 1024,
             template_scales: vec![1.0, 0.5, 0.25],
+            template_turns_deg: RIGHT_ANGLES.to_vec(),
             working_scale: 1.0,
             min_fragment_side_px: 160.0,
             edge_margin_px: 3,
@@ -205,7 +229,8 @@ impl LearnedMethod {
                 threshold_px: 6.0,
                 ..RansacParams::default()
             },
-            turns_deg: vec![0.0, 90.0, 180.0, 270.0, 45.0, 135.0, 225.0, 315.0],
+            turns_deg: vec![0.0, 45.0],
+            realign_beyond_deg: Some(10.0),
             max_hypotheses: 2,
             good_enough: 0.3,
             min_verification: 0.08,
@@ -213,12 +238,13 @@ impl LearnedMethod {
         }
     }
 
-    /// `xfeat-lighterglue`: `xfeat-mnn`, then LighterGlue around the three leading hypotheses
-    /// when none verified well enough.
+    /// `xfeat-lighterglue`: XFeat and mutual nearest neighbours, then LighterGlue around the
+    /// three leading hypotheses when none verified well enough. Its search is still the one
+    /// its full grid was measured with: the template upright, the fragment at eight turns.
     pub fn xfeat_lighterglue() -> Self {
         Self {
             name: "xfeat-lighterglue",
-            summary: "xfeat-mnn, then LighterGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
+            summary: "XFeat (ONNX) + mutual nearest neighbour, fragment at up to 8 turns, then LighterGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             refinement: Some(LightGlueRefinement {
                 hypotheses: 3,
                 margin: 0.5,
@@ -227,6 +253,7 @@ impl LearnedMethod {
             }),
             ..Self::xfeat_mnn()
         }
+        .with_upright_template()
     }
 
     /// `disk-lightglue`: DISK with mutual nearest neighbours, then DISK's LightGlue around the
@@ -246,6 +273,7 @@ impl LearnedMethod {
             good_enough: 0.15,
             ..xfeat
         }
+        .with_upright_template()
     }
 
     /// `aliked-lightglue`: ALIKED-n16rot with mutual nearest neighbours, then ALIKED's
@@ -258,6 +286,7 @@ impl LearnedMethod {
             good_enough: 0.15,
             ..Self::xfeat_lighterglue()
         }
+        .with_upright_template()
     }
 
     /// `aliked-n16-lightglue`: `aliked-lightglue` with ALIKED-n16, trained on upright images.
@@ -279,6 +308,7 @@ impl LearnedMethod {
             features: FeatureNetwork::SuperPoint,
             ..Self::xfeat_mnn()
         }
+        .with_upright_template()
     }
 
     /// `superpoint-superglue`: `superpoint-nn`, then SuperGlue around the three leading
@@ -295,6 +325,32 @@ impl LearnedMethod {
             }),
             ..Self::superpoint_nn()
         }
+    }
+
+    /// The method with the template upright and the fragment at eight turns: for networks too
+    /// slow to index a page four times (DISK, ALIKED), not measured here (SuperPoint), or
+    /// whose full grid was run that way (`xfeat-lighterglue`).
+    fn with_upright_template(self) -> Self {
+        Self {
+            template_turns_deg: vec![0.0],
+            turns_deg: RIGHT_ANGLES.into_iter().chain(DIAGONALS).collect(),
+            realign_beyond_deg: None,
+            ..self
+        }
+    }
+
+    /// How far (degrees) a pose turning the fragment by `angle_deg` is from the nearest pairing
+    /// of a fragment turn in `tried` with a template turn: a fragment turned by `d` matches
+    /// the template turned by `t` best when the pose turns it by `d − t`.
+    fn turn_offset_deg(&self, angle_deg: f64, tried: &[f64]) -> f64 {
+        tried
+            .iter()
+            .flat_map(|fragment_deg| {
+                self.template_turns_deg
+                    .iter()
+                    .map(move |template_deg| angle_apart_deg(angle_deg, fragment_deg - template_deg))
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The learned matcher's file and contract, when the method refines with one.
@@ -352,16 +408,30 @@ impl Matcher for LearnedMethod {
     ) -> Result<Box<dyn TemplateIndex>, VisionError> {
         let store = ModelStore::in_user_cache_dir();
         let mut network = self.features.load(&store, self.threads)?;
+        let sizes = self
+            .template_scales
+            .iter()
+            .map(|&scale| {
+                let resized = resize_by(&template.gray, scale)?;
+                let top_k = ((self.template_top_k as f64) * scale).round().max(1.0) as usize;
+                let template_t_resized = Similarity2::resize_map((resized.cols(), resized.rows()), template.size());
+                Ok((resized, top_k, template_t_resized))
+            })
+            .collect::<Result<Vec<_>, VisionError>>()?;
         let mut pooled = Keypoints::default();
-        for &scale in &self.template_scales {
-            let resized = resize_by(&template.gray, scale)?;
-            let size = (resized.cols(), resized.rows());
-            let top_k = ((self.template_top_k as f64) * scale).round().max(1.0) as usize;
-            let found = network.detect(&resized, None, top_k)?;
-            let back = Similarity2::resize_map(size, template.size());
-            pooled.points.extend(found.points.iter().map(|p| map_point(&back, *p)));
-            pooled.scores.extend(found.scores);
-            pooled.descriptors.extend(found.descriptors);
+        let mut turn_groups = Vec::new();
+        for &degrees in &self.template_turns_deg {
+            let start = pooled.points.len();
+            for (resized, top_k, template_t_resized) in &sizes {
+                let (found, resized_t_seen) = detect_turned(&mut network, resized, degrees, *top_k)?;
+                let template_t_seen = template_t_resized.then_after(&resized_t_seen);
+                pooled
+                    .points
+                    .extend(found.points.iter().map(|p| map_point(&template_t_seen, *p)));
+                pooled.scores.extend(found.scores);
+                pooled.descriptors.extend(found.descriptors);
+            }
+            turn_groups.push(start..pooled.points.len());
         }
         if pooled.points.len() < self.ransac.min_inliers {
             return Err(VisionError::TemplateWithoutFeatures {
@@ -377,11 +447,101 @@ impl Matcher for LearnedMethod {
             network,
             matcher,
             template: pooled,
+            turn_groups,
             gray: template.gray.try_clone()?,
             pyramid: VerificationPyramid::build(&template.gray)?,
             size: template.size(),
         }))
     }
+}
+
+/// The angle between two directions, degrees in [0, 180].
+fn angle_apart_deg(a: f64, b: f64) -> f64 {
+    let apart = (a - b).rem_euclid(360.0);
+    apart.min(360.0 - apart)
+}
+
+/// The `top_k` keypoints of `image` turned by `degrees` ([`TurnedCanvas`]), and the map from
+/// the turned image's pixels back to the image's.
+fn detect_turned(
+    network: &mut Extractor,
+    image: &Mat,
+    degrees: f64,
+    top_k: usize,
+) -> Result<(Keypoints, Similarity2), VisionError> {
+    let canvas = TurnedCanvas::new(image, degrees)?;
+    Ok((
+        network.detect(&canvas.image, canvas.inside.as_ref(), top_k)?,
+        canvas.image_t_canvas,
+    ))
+}
+
+/// An image turned by an angle. A right angle moves the pixels exactly (OpenCV's `rotate`), so
+/// the network sees the page as it would upright, up to its edges; any other angle turns it on
+/// a canvas that holds all of it.
+struct TurnedCanvas {
+    image: Mat,
+    /// Where a canvas shows the image, at least [`CANVAS_EDGE_PX`] from its edge (nonzero);
+    /// `None` after a right angle: everywhere.
+    inside: Option<Mat>,
+    /// Maps the turned image's pixels to the image's.
+    image_t_canvas: Similarity2,
+}
+
+impl TurnedCanvas {
+    fn new(image: &Mat, degrees: f64) -> Result<Self, VisionError> {
+        let (last_x, last_y) = (f64::from(image.cols() - 1), f64::from(image.rows() - 1));
+        // The same turn as `Similarity2::rotation_to_fit`, which moves (x, y) to (−y, x) at 90°.
+        let right_angle = match degrees.rem_euclid(360.0) {
+            0.0 => Some((None, Similarity2::identity())),
+            90.0 => Some((
+                Some(core::ROTATE_90_CLOCKWISE),
+                Similarity2::new(1.0, FRAC_PI_2, last_y, 0.0),
+            )),
+            180.0 => Some((Some(core::ROTATE_180), Similarity2::new(1.0, PI, last_x, last_y))),
+            270.0 => Some((
+                Some(core::ROTATE_90_COUNTERCLOCKWISE),
+                Similarity2::new(1.0, -FRAC_PI_2, 0.0, last_x),
+            )),
+            _ => None,
+        };
+        if let Some((code, canvas_t_image)) = right_angle {
+            let turned = match code {
+                Some(code) => {
+                    let mut turned = Mat::default();
+                    core::rotate(image, &mut turned, code)?;
+                    turned
+                }
+                None => image.try_clone()?,
+            };
+            return Ok(Self {
+                image: turned,
+                inside: None,
+                image_t_canvas: canvas_t_image.inverse(),
+            });
+        }
+        let (canvas_t_image, size) = Similarity2::rotation_to_fit(degrees.to_radians(), image.cols(), image.rows());
+        let covered = warp(&everywhere(image)?, &canvas_t_image, size, imgproc::INTER_NEAREST)?;
+        Ok(Self {
+            image: warp(image, &canvas_t_image, size, imgproc::INTER_LINEAR)?,
+            inside: Some(morph(&covered, imgproc::MORPH_ERODE, CANVAS_EDGE_PX)?),
+            image_t_canvas: canvas_t_image.inverse(),
+        })
+    }
+}
+
+/// Keypoints closer than this to the edge of an image turned on a larger canvas are dropped:
+/// they describe the step to the canvas's black.
+const CANVAS_EDGE_PX: i32 = 4;
+
+/// An all-255 mask of `image`'s size.
+fn everywhere(image: &Mat) -> Result<Mat, VisionError> {
+    Ok(Mat::new_rows_cols_with_default(
+        image.rows(),
+        image.cols(),
+        core::CV_8UC1,
+        Scalar::all(255.0),
+    )?)
 }
 
 /// A template indexed for a learned-feature method.
@@ -390,8 +550,11 @@ struct LearnedIndex {
     network: Extractor,
     /// The learned matcher, when the method refines with it.
     matcher: Option<Glue>,
-    /// The template's keypoints at every size, in full-size template pixels.
+    /// The template's keypoints at every size and turn, in full-size template pixels.
     template: Keypoints,
+    /// The keypoints of each template turn (indices into `template`): each is matched on its
+    /// own, so that the points of one turn do not take mutual matches from another's.
+    turn_groups: Vec<Range<usize>>,
     /// The template's pixels, for the views LighterGlue sees.
     gray: Mat,
     pyramid: VerificationPyramid,
@@ -409,6 +572,7 @@ impl TemplateIndex for LearnedIndex {
             network,
             matcher,
             template,
+            turn_groups,
             gray,
             pyramid,
             ..
@@ -420,23 +584,49 @@ impl TemplateIndex for LearnedIndex {
             method.working_scale,
         )?;
         let mut search = PoseSearch::new(fragment, pyramid, method.good_enough);
+        let mut match_turn =
+            |degrees: f64, groups: &[Range<usize>], search: &mut PoseSearch| -> Result<bool, VisionError> {
+                let turned = prepared.turned(degrees)?;
+                let found = network.detect(&turned.image, Some(&turned.mask), method.fragment_top_k)?;
+                let dim = method.features.descriptor_dim();
+                let pairs: Vec<Vec<Pair>> = groups
+                    .iter()
+                    .map(|group| {
+                        let descriptors = &template.descriptors[group.start * dim..group.end * dim];
+                        mutual_nearest(&found.descriptors, descriptors, dim, method.min_similarity)
+                            .into_iter()
+                            .map(|pair| Pair {
+                                b: group.start + pair.b,
+                                ..pair
+                            })
+                            .collect()
+                    })
+                    .collect();
+                search.consider_pair_groups(
+                    &pairs,
+                    |a| map_point(&turned.fragment_t_turned, found.points[a]),
+                    |b| template.points[b],
+                    &method.ransac,
+                    method.max_hypotheses,
+                )
+            };
+        let mut tried = Vec::new();
         for &degrees in &method.turns_deg {
-            let turned = prepared.turned(degrees)?;
-            let found = network.detect(&turned.image, Some(&turned.mask), method.fragment_top_k)?;
-            let pairs = mutual_nearest(
-                &found.descriptors,
-                &template.descriptors,
-                method.features.descriptor_dim(),
-                method.min_similarity,
-            );
-            if search.consider_pairs(
-                &pairs,
-                |a| map_point(&turned.fragment_t_turned, found.points[a]),
-                |b| template.points[b],
-                &method.ransac,
-                method.max_hypotheses,
-            )? {
+            tried.push(degrees);
+            if match_turn(degrees, turn_groups, &mut search)? {
                 break;
+            }
+        }
+        if let (Some(beyond_deg), Some(pose)) = (method.realign_beyond_deg, search.best_pose()) {
+            let angle_deg = pose.angle_rad().to_degrees();
+            if method.turn_offset_deg(angle_deg, &tried) > beyond_deg {
+                // Turned by the pose's angle the fragment is upright: the upright template's
+                // points are the ones to match.
+                let upright = match method.template_turns_deg.iter().position(|&t| t == 0.0) {
+                    Some(i) => &turn_groups[i..=i],
+                    None => &turn_groups[..],
+                };
+                match_turn(angle_deg, upright, &mut search)?;
             }
         }
         if let (Some(refinement), Some(matcher), false) = (method.refinement, matcher.as_mut(), search.is_done()) {
@@ -505,12 +695,86 @@ impl TemplateView {
         );
         let view_t_template = template_t_view.inverse();
         let image = warp(gray, &view_t_template, size, imgproc::INTER_LINEAR)?;
-        let everywhere = Mat::new_rows_cols_with_default(gray.rows(), gray.cols(), core::CV_8UC1, Scalar::all(255.0))?;
-        let covered = warp(&everywhere, &view_t_template, size, imgproc::INTER_NEAREST)?;
+        let covered = warp(&everywhere(gray)?, &view_t_template, size, imgproc::INTER_NEAREST)?;
         Ok(Self {
             image,
-            mask: morph(&covered, imgproc::MORPH_ERODE, 4)?,
+            mask: morph(&covered, imgproc::MORPH_ERODE, CANVAS_EDGE_PX)?,
             template_t_view,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angles_apart_wrap_around_the_circle() {
+        assert_eq!(angle_apart_deg(10.0, 350.0), 20.0);
+        assert_eq!(angle_apart_deg(-170.0, 170.0), 20.0);
+        assert_eq!(angle_apart_deg(90.0, -270.0), 0.0);
+        assert_eq!(angle_apart_deg(0.0, 180.0), 180.0);
+    }
+
+    #[test]
+    fn the_turn_offset_pairs_every_fragment_turn_tried_with_every_template_turn() {
+        let xfeat = LearnedMethod::xfeat_mnn();
+        // Upright fragment against the template at the right angles: 0, -90, -180, -270.
+        assert_eq!(xfeat.turn_offset_deg(-88.0, &[0.0]), 2.0);
+        assert_eq!(xfeat.turn_offset_deg(36.0, &[0.0]), 36.0);
+        // The fragment at 45° as well: 45 − 0 is 9° from 36.
+        assert_eq!(xfeat.turn_offset_deg(36.0, &[0.0, 45.0]), 9.0);
+        let disk = LearnedMethod::disk_lightglue();
+        assert_eq!(disk.turn_offset_deg(100.0, &disk.turns_deg), 10.0);
+    }
+
+    #[test]
+    fn a_turned_image_maps_its_pixels_back_and_masks_a_canvas_corners() {
+        let mut image = Mat::new_rows_cols_with_default(40, 60, core::CV_8UC1, Scalar::all(0.0)).expect("image");
+        imgproc::circle(
+            &mut image,
+            opencv::core::Point::new(12, 7),
+            2,
+            Scalar::all(255.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .expect("dot");
+        for degrees in [0.0, 90.0, 180.0, 270.0, 45.0, 30.0] {
+            let canvas = TurnedCanvas::new(&image, degrees).expect("canvas");
+            let dot = imgproc::moments(&canvas.image, false).expect("moments");
+            let back = canvas
+                .image_t_canvas
+                .apply(nalgebra::Point2::new(dot.m10 / dot.m00, dot.m01 / dot.m00));
+            assert!(
+                (back.x - 12.0).abs() <= 0.5 && (back.y - 7.0).abs() <= 0.5,
+                "{degrees}°: the dot maps back to ({:.1}, {:.1})",
+                back.x,
+                back.y
+            );
+            let (width, height) = (canvas.image.cols(), canvas.image.rows());
+            match &canvas.inside {
+                None => {
+                    assert_eq!(degrees % 90.0, 0.0, "{degrees}°: only right angles need no mask");
+                    let (canvas_t_image, _) = Similarity2::rotation_to_fit(f64::to_radians(degrees), 60, 40);
+                    let turned_by = canvas.image_t_canvas.inverse().angle_rad();
+                    assert!(
+                        angle_apart_deg(turned_by.to_degrees(), canvas_t_image.angle_rad().to_degrees()) < 1e-9,
+                        "{degrees}°: turned the way rotation_to_fit turns"
+                    );
+                    let (w, h) = if degrees % 180.0 == 0.0 { (60, 40) } else { (40, 60) };
+                    assert_eq!((width, height), (w, h), "{degrees}°: a right angle keeps every pixel");
+                }
+                Some(inside) => {
+                    let inside = |x: i32, y: i32| *inside.at_2d::<u8>(y, x).expect("pixel") != 0;
+                    assert!(inside(width / 2, height / 2), "{degrees}°: the centre is inside");
+                    assert!(
+                        !inside(1, 1) && !inside(width - 2, height - 2),
+                        "{degrees}°: the corners are not"
+                    );
+                }
+            }
+        }
     }
 }

@@ -104,24 +104,65 @@ impl<'a> PoseSearch<'a> {
         ransac: &RansacParams,
         max_hypotheses: usize,
     ) -> Result<bool, VisionError> {
-        let src: Vec<Point2f> = pairs.iter().map(|p| fragment_point(p.a)).collect();
-        let dst: Vec<Point2f> = pairs.iter().map(|p| template_point(p.b)).collect();
-        let (fragment, pyramid, good_enough) = (self.fragment, self.pyramid, self.good_enough);
-        let (best, verified) = (&mut self.best, &mut self.verified);
+        let (src, dst) = placed(pairs, &fragment_point, &template_point);
         fit_hypotheses(&src, &dst, ransac, max_hypotheses, |fit| {
-            let verification = pyramid.score(&fragment.gray, &fragment.mask, &fit.pose)?;
-            let candidate = Located {
-                pose: fit.pose,
-                inliers: fit.inlier_count(),
-                verification: Some(verification),
-            };
-            if best.as_ref().is_none_or(|b| verification_of(b) < verification) {
-                *best = Some(candidate.clone());
-            }
-            verified.push(candidate);
-            Ok(verification >= good_enough)
+            self.verify(&fit.pose, fit.inlier_count())
         })?;
         Ok(self.is_done())
+    }
+
+    /// [`PoseSearch::consider_pairs`] for several groups of pairs (matches against each turn of
+    /// the template): up to `max_hypotheses` poses are fitted to each group, then verified
+    /// most inliers first until one is good enough, so that the cheap fits of every group
+    /// decide which of the costly verifications to run first. One group is
+    /// [`PoseSearch::consider_pairs`] exactly (its later fits are made only when needed).
+    pub fn consider_pair_groups(
+        &mut self,
+        groups: &[Vec<Pair>],
+        fragment_point: impl Fn(usize) -> Point2f,
+        template_point: impl Fn(usize) -> Point2f,
+        ransac: &RansacParams,
+        max_hypotheses: usize,
+    ) -> Result<bool, VisionError> {
+        if let [pairs] = groups {
+            return self.consider_pairs(pairs, fragment_point, template_point, ransac, max_hypotheses);
+        }
+        let mut fits = Vec::new();
+        for pairs in groups {
+            let (src, dst) = placed(pairs, &fragment_point, &template_point);
+            fit_hypotheses(&src, &dst, ransac, max_hypotheses, |fit| {
+                fits.push((fit.pose, fit.inlier_count()));
+                Ok(false)
+            })?;
+        }
+        fits.sort_by_key(|&(_, inliers)| std::cmp::Reverse(inliers));
+        for (pose, inliers) in fits {
+            if self.verify(&pose, inliers)? {
+                break;
+            }
+        }
+        Ok(self.is_done())
+    }
+
+    /// Verifies `pose` (fitted with `inliers` inliers), keeps it if it is the best so far, and
+    /// says whether it is good enough to end the search.
+    fn verify(&mut self, pose: &Similarity2, inliers: usize) -> Result<bool, VisionError> {
+        let verification = self.pyramid.score(&self.fragment.gray, &self.fragment.mask, pose)?;
+        let candidate = Located {
+            pose: *pose,
+            inliers,
+            verification: Some(verification),
+        };
+        if self.best.as_ref().is_none_or(|b| verification_of(b) < verification) {
+            self.best = Some(candidate.clone());
+        }
+        self.verified.push(candidate);
+        Ok(verification >= self.good_enough)
+    }
+
+    /// The best-verified pose so far.
+    pub fn best_pose(&self) -> Option<Similarity2> {
+        self.best.as_ref().map(|b| b.pose)
     }
 
     /// Whether a good enough pose has been found.
@@ -152,6 +193,15 @@ impl<'a> PoseSearch<'a> {
     pub fn finish(self, min_verification: f64) -> Option<Located> {
         self.best.filter(|b| verification_of(b) >= min_verification)
     }
+}
+
+/// The fragment and template points of `pairs`.
+fn placed(
+    pairs: &[Pair],
+    fragment_point: impl Fn(usize) -> Point2f,
+    template_point: impl Fn(usize) -> Point2f,
+) -> (Vec<Point2f>, Vec<Point2f>) {
+    pairs.iter().map(|p| (fragment_point(p.a), template_point(p.b))).unzip()
 }
 
 fn verification_of(located: &Located) -> f64 {

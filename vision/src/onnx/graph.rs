@@ -8,17 +8,23 @@ use ort::session::{RunOptions, Session, SessionInputValue};
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
 
+/// Input values (pixels of a one-channel image) above which a run of a graph with inputs of
+/// varying size hands its extra memory back: a template page (1600 px on its longer side, 1.8
+/// megapixels for A4) is above, fragments (rarely over 800 px a side) below.
+const LARGE_INPUT_VALUES: usize = 1 << 20;
+
 /// An opened model file.
 pub struct Graph {
     session: Session,
-    /// For a graph with an input of varying size, every run hands the memory it took beyond
-    /// ONNX Runtime's first arena chunk back at its end: those graphs run at a new size for
-    /// every fragment and template, and the arena would otherwise keep the largest run's memory
-    /// for the session's life (about 4 GB for ALIKED on a 1600-pixel page; freeing it each run
-    /// costs about a fifth of the system time that using no arena does). A graph whose inputs
-    /// all have one size (U²-Net's 320×320) keeps its arena: shrinking it cost U²-NetP about 50
-    /// of its 150 ms per frame.
-    run_options: RunOptions,
+    /// Options of a run that hands the memory it took beyond ONNX Runtime's first arena chunk
+    /// back at its end (`None` for a graph whose inputs all have one size, U²-Net's 320×320).
+    /// The arena would otherwise keep the largest run's memory for the session's life (about
+    /// 4 GB for ALIKED on a 1600-pixel page); freeing it after every run costs time, though
+    /// (about 50 of U²-NetP's 150 ms per frame, 3 of XFeat's 16 ms per fragment turn), so
+    /// [`Graph::run_image`] does it only after large inputs, and [`Graph::run`] always.
+    shrinking: Option<RunOptions>,
+    /// Options of a run that keeps the arena.
+    keeping: RunOptions,
     path: PathBuf,
 }
 
@@ -27,21 +33,25 @@ impl Graph {
     pub fn open(store: &ModelStore, file: &str, threads: usize) -> Result<Self, VisionError> {
         let path = store.model_path(file)?;
         let session = open_session(&path, threads)?;
-        let mut run_options = RunOptions::new().map_err(model_error(&path))?;
         let one_size = session.inputs().iter().all(|input| {
             input
                 .dtype()
                 .tensor_shape()
                 .is_some_and(|shape| shape.iter().all(|&side| side >= 0))
         });
-        if !one_size {
-            run_options
+        let shrinking = if one_size {
+            None
+        } else {
+            let mut options = RunOptions::new().map_err(model_error(&path))?;
+            options
                 .set("memory.enable_memory_arena_shrinkage", "cpu:0")
                 .map_err(model_error(&path))?;
-        }
+            Some(options)
+        };
         Ok(Self {
             session,
-            run_options,
+            shrinking,
+            keeping: RunOptions::new().map_err(model_error(&path))?,
             path,
         })
     }
@@ -53,8 +63,9 @@ impl Graph {
         input: &Array4<f32>,
         read: impl FnOnce(&[ArrayViewD<'_, f32>]) -> Result<T, String>,
     ) -> Result<T, VisionError> {
-        let input = self.tensor(input)?;
-        self.run([input], read)
+        let large = input.len() > LARGE_INPUT_VALUES;
+        let tensor = self.tensor(input)?;
+        self.run_with([tensor], large, read)
     }
 
     /// Runs the graph on `inputs`, in the graph's order, and hands every output, in order, to
@@ -64,11 +75,23 @@ impl Graph {
         inputs: [SessionInputValue<'_>; N],
         read: impl FnOnce(&[ArrayViewD<'_, f32>]) -> Result<T, String>,
     ) -> Result<T, VisionError> {
+        self.run_with(inputs, true, read)
+    }
+
+    /// [`Graph::run`], handing the arena's extra memory back afterwards if `shrink` (and the
+    /// graph's inputs vary in size).
+    fn run_with<const N: usize, T>(
+        &mut self,
+        inputs: [SessionInputValue<'_>; N],
+        shrink: bool,
+        read: impl FnOnce(&[ArrayViewD<'_, f32>]) -> Result<T, String>,
+    ) -> Result<T, VisionError> {
         let error = model_error(&self.path);
-        let outputs = self
-            .session
-            .run_with_options(inputs, &self.run_options)
-            .map_err(&error)?;
+        let options = match &self.shrinking {
+            Some(shrinking) if shrink => shrinking,
+            _ => &self.keeping,
+        };
+        let outputs = self.session.run_with_options(inputs, options).map_err(&error)?;
         let arrays = (0..outputs.len())
             .map(|i| outputs[i].try_extract_array::<f32>())
             .collect::<Result<Vec<_>, _>>()
