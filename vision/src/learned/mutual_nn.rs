@@ -4,6 +4,7 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use ndarray::ArrayView2;
+use std::ops::Range;
 
 /// One pair: indices into `a` and `b`, and how strongly they match.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,50 +22,67 @@ pub struct Pair {
 /// block of the table (4 MB for a fragment's 1024 points) stays in cache from product to scan.
 const BLOCK: usize = 1024;
 
-/// The mutual nearest neighbours between `a` and `b` (row-major, `dim` values per descriptor)
-/// with a similarity of at least `min_similarity`, in the order of `a`.
+/// The mutual nearest neighbours between `a` and each group (descriptor indices) of `b`
+/// (row-major, `dim` values per descriptor), with a similarity of at least `min_similarity`,
+/// in the order of `a`. Each group is matched on its own, so that one group's descriptors do
+/// not take mutual matches from another's; each pair's `b` indexes all of `b`. A group
+/// reaching past `b`'s whole descriptors is cut there.
 ///
-/// The similarities are matrix products of all of `a` against blocks of `b`, read in place
-/// from both descriptor lists and scanned block by block. The products are faer's: OpenCV's
-/// `gemm` goes to Debian's reference BLAS (it took half of `xfeat-mnn`'s time), and faer is
-/// about twice as fast as ndarray's `matrixmultiply`. They run on one core: a second gained
-/// nothing on 2 cores, where ONNX Runtime's threads wait on the other.
-pub fn mutual_nearest(a: &[f32], b: &[f32], dim: usize, min_similarity: f32) -> Vec<Pair> {
+/// The similarities are matrix products of all of `a` against blocks of a group, read in place
+/// from both descriptor lists and scanned block by block (one block's memory serves every
+/// group). The products are faer's: OpenCV's `gemm` goes to Debian's reference BLAS (it took
+/// half of `xfeat-mnn`'s time), and faer is about twice as fast as ndarray's
+/// `matrixmultiply`. They run on one core: a second gained nothing on 2 cores, where ONNX
+/// Runtime's threads wait on the other.
+pub fn mutual_nearest(
+    a: &[f32],
+    b: &[f32],
+    dim: usize,
+    groups: &[Range<usize>],
+    min_similarity: f32,
+) -> Vec<Vec<Pair>> {
     let (Some(count_a), Some(count_b)) = (whole_descriptors(a, dim), whole_descriptors(b, dim)) else {
-        return Vec::new();
+        return groups.iter().map(|_| Vec::new()).collect();
     };
     let rows_a = MatRef::from_row_major_slice(&a[..count_a * dim], count_a, dim);
+    let widest = groups.iter().map(|group| group.len()).max().unwrap_or(0);
     // Column k of the block: the similarities of one descriptor of `b` to all of `a`, scanned
     // as a row of the transposed table.
-    let mut block = Mat::<f32>::zeros(count_a, BLOCK.min(count_b));
-    let mut scan = BestScan::new(count_a);
-    for first in (0..count_b).step_by(BLOCK) {
-        let columns = BLOCK.min(count_b - first);
-        let rows_b = MatRef::from_row_major_slice(&b[first * dim..(first + columns) * dim], columns, dim);
-        matmul(
-            block.as_mut().subcols_mut(0, columns),
-            Accum::Replace,
-            rows_a,
-            rows_b.transpose(),
-            1.0,
-            Par::Seq,
-        );
-        for k in 0..columns {
-            scan.add_row(block.col_as_slice(k));
-        }
-    }
-    let mut pairs: Vec<Pair> = scan
-        .mutual_pairs()
-        .into_iter()
-        .filter(|pair| pair.score >= min_similarity)
-        .map(|pair| Pair {
-            a: pair.b,
-            b: pair.a,
-            score: pair.score,
+    let mut block = Mat::<f32>::zeros(count_a, BLOCK.min(widest).min(count_b));
+    groups
+        .iter()
+        .map(|group| {
+            let group = group.start.min(count_b)..group.end.min(count_b);
+            let mut scan = BestScan::new(count_a);
+            for first in group.clone().step_by(BLOCK) {
+                let columns = BLOCK.min(group.end - first);
+                let rows_b = MatRef::from_row_major_slice(&b[first * dim..(first + columns) * dim], columns, dim);
+                matmul(
+                    block.as_mut().subcols_mut(0, columns),
+                    Accum::Replace,
+                    rows_a,
+                    rows_b.transpose(),
+                    1.0,
+                    Par::Seq,
+                );
+                for k in 0..columns {
+                    scan.add_row(block.col_as_slice(k));
+                }
+            }
+            let mut pairs: Vec<Pair> = scan
+                .mutual_pairs()
+                .into_iter()
+                .filter(|pair| pair.score >= min_similarity)
+                .map(|pair| Pair {
+                    a: pair.b,
+                    b: group.start + pair.a,
+                    score: pair.score,
+                })
+                .collect();
+            pairs.sort_by_key(|pair| pair.a);
+            pairs
         })
-        .collect();
-    pairs.sort_by_key(|pair| pair.a);
-    pairs
+        .collect()
 }
 
 /// How many whole descriptors of `dim` values `values` holds; `None` when not one.
@@ -161,6 +179,12 @@ mod tests {
     use super::*;
     use ndarray::array;
 
+    /// The mutual nearest neighbours of `a` against all of `b`, as one group.
+    fn against_all(a: &[f32], b: &[f32], dim: usize, min_similarity: f32) -> Vec<Pair> {
+        let groups = [0..b.len() / dim];
+        mutual_nearest(a, b, dim, &groups, min_similarity).concat()
+    }
+
     /// The definition, one entry at a time: the first best of each row and of each column.
     fn plain_mutual_best(rows: usize, columns: usize, score: impl Fn(usize, usize) -> f32) -> Vec<Pair> {
         let best_of = |count: usize, value: &dyn Fn(usize) -> f32| {
@@ -195,13 +219,31 @@ mod tests {
     }
 
     #[test]
+    fn each_group_is_matched_on_its_own_with_indices_into_the_whole() {
+        let a = [1.0, 0.0, 0.0, 1.0];
+        // b0 and b2 are both a0's direction; b1 and b3 a1's.
+        let b = [1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0];
+        let together = against_all(&a, &b, 2, 0.5);
+        assert_eq!(
+            together.iter().map(|p| (p.a, p.b)).collect::<Vec<_>>(),
+            [(0, 0), (1, 1)]
+        );
+        let groups = mutual_nearest(&a, &b, 2, &[0..2, 2..4], 0.5);
+        let indices: Vec<Vec<(usize, usize)>> = groups
+            .iter()
+            .map(|pairs| pairs.iter().map(|p| (p.a, p.b)).collect())
+            .collect();
+        assert_eq!(indices, [vec![(0, 0), (1, 1)], vec![(0, 2), (1, 3)]]);
+    }
+
+    #[test]
     fn only_mutual_best_matches_above_the_floor_are_paired() {
         let a = [1.0, 0.0, 0.0, 1.0, 0.6, 0.8];
         let b = [0.0, 1.0, 1.0, 0.0];
-        let pairs = mutual_nearest(&a, &b, 2, 0.5);
+        let pairs = against_all(&a, &b, 2, 0.5);
         // a0 ↔ b1 and a1 ↔ b0 are mutual; a2's best is b0, which prefers a1.
         assert_eq!(pairs.iter().map(|p| (p.a, p.b)).collect::<Vec<_>>(), [(0, 1), (1, 0)]);
-        assert!(mutual_nearest(&a, &b, 2, 1.01).is_empty());
+        assert!(against_all(&a, &b, 2, 1.01).is_empty());
     }
 
     #[test]
@@ -225,7 +267,7 @@ mod tests {
                 .map(|(x, y)| x * y)
                 .sum()
         });
-        let pairs = mutual_nearest(&a, &b, dim, -1.0);
+        let pairs = against_all(&a, &b, dim, -1.0);
         assert!(
             pairs.len() > 50,
             "random sets still have mutual pairs, got {}",

@@ -30,7 +30,7 @@ use crate::learned::aliked::{self, Aliked, AlikedVariant};
 use crate::learned::disk::{self, Disk};
 use crate::learned::glue::{Glue, GlueKind, KeypointSet};
 use crate::learned::keypoints::Keypoints;
-use crate::learned::mutual_nn::{mutual_nearest, Pair};
+use crate::learned::mutual_nn::mutual_nearest;
 use crate::learned::superpoint::{self, SuperPoint};
 use crate::learned::xfeat::{self, XFeat};
 use crate::matcher::{Matcher, TemplateIndex};
@@ -589,19 +589,13 @@ impl TemplateIndex for LearnedIndex {
                 let turned = prepared.turned(degrees)?;
                 let found = network.detect(&turned.image, Some(&turned.mask), method.fragment_top_k)?;
                 let dim = method.features.descriptor_dim();
-                let pairs: Vec<Vec<Pair>> = groups
-                    .iter()
-                    .map(|group| {
-                        let descriptors = &template.descriptors[group.start * dim..group.end * dim];
-                        mutual_nearest(&found.descriptors, descriptors, dim, method.min_similarity)
-                            .into_iter()
-                            .map(|pair| Pair {
-                                b: group.start + pair.b,
-                                ..pair
-                            })
-                            .collect()
-                    })
-                    .collect();
+                let pairs = mutual_nearest(
+                    &found.descriptors,
+                    &template.descriptors,
+                    dim,
+                    groups,
+                    method.min_similarity,
+                );
                 search.consider_pair_groups(
                     &pairs,
                     |a| map_point(&turned.fragment_t_turned, found.points[a]),
