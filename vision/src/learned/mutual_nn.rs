@@ -181,8 +181,8 @@ mod tests {
 
     /// The mutual nearest neighbours of `a` against all of `b`, as one group.
     fn against_all(a: &[f32], b: &[f32], dim: usize, min_similarity: f32) -> Vec<Pair> {
-        let groups = [0..b.len() / dim];
-        mutual_nearest(a, b, dim, &groups, min_similarity).concat()
+        let whole = 0..b.len() / dim;
+        mutual_nearest(a, b, dim, std::slice::from_ref(&whole), min_similarity).concat()
     }
 
     /// The definition, one entry at a time: the first best of each row and of each column.
