@@ -46,12 +46,14 @@ fn store_holding(dir: &Path, files: &[&str]) -> PathBuf {
 fn a_method_without_its_model_is_reported_missing_and_the_rest_runs() {
     let dir = tempfile::tempdir().unwrap();
     let empty_store = store_holding(dir.path(), &[]);
-    let (summary, out) = bench_with_store(&empty_store, "sift-bf,xfeat-mnn", dir.path());
-    let reason = summary["missing"]["xfeat-mnn"].as_str().unwrap();
-    assert!(
-        reason.contains("xfeat.onnx") && reason.contains("scripts/models/fetch.py"),
-        "{reason}"
-    );
+    let (summary, out) = bench_with_store(&empty_store, "sift-bf,xfeat-mnn,xfeat-mnn-int8", dir.path());
+    for (method, file) in [("xfeat-mnn", "xfeat.onnx"), ("xfeat-mnn-int8", "xfeat-int8.onnx")] {
+        let reason = summary["missing"][method].as_str().unwrap();
+        assert!(
+            reason.contains(&format!("/{file}")) && reason.contains("scripts/models/fetch.py"),
+            "{method}: {reason}"
+        );
+    }
     assert!(summary["timing_ms"]["sift-bf"].is_array(), "sift-bf ran");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("`xfeat-mnn`: **missing, not run**"), "{report}");
@@ -66,10 +68,11 @@ fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
     let dir = tempfile::tempdir().unwrap();
     // XFeat is there, its matcher is not; ALIKED's dense graph is there, its descriptor head is
     // not.
-    let store = store_holding(dir.path(), &["xfeat.onnx", "aliked-n16rot.onnx"]);
+    // SE2-LoFTR's fine graph is there, its coarse graph is not.
+    let store = store_holding(dir.path(), &["xfeat.onnx", "aliked-n16rot.onnx", "se2loftr-fine.onnx"]);
     let (summary, _) = bench_with_store(
         &store,
-        "sift-bf,xfeat-lighterglue,disk-lightglue,aliked-lightglue,cascade-aliked,superpoint-nn",
+        "sift-bf,xfeat-lighterglue,disk-lightglue,aliked-lightglue,cascade-aliked,superpoint-nn,se2loftr",
         dir.path(),
     );
     let lighterglue = summary["missing"]["xfeat-lighterglue"].as_str().unwrap();
@@ -85,6 +88,13 @@ fn a_learned_method_names_the_file_it_lacks_and_how_to_get_it() {
     assert!(
         superpoint.contains("superpoint.onnx") && superpoint.contains("export_superpoint.py --checkpoint"),
         "{superpoint}"
+    );
+    let se2loftr = summary["missing"]["se2loftr"].as_str().unwrap();
+    assert!(
+        se2loftr.contains("se2loftr-coarse.onnx is not installed")
+            && se2loftr.contains("export_se2loftr.py coarse --checkpoint")
+            && se2loftr.contains("export_se2loftr.py fine --checkpoint"),
+        "{se2loftr}"
     );
     assert!(summary["timing_ms"]["sift-bf"].is_array(), "sift-bf ran");
 }

@@ -1,5 +1,6 @@
 //! The learned methods with the real XFeat, LighterGlue, DISK and DISK-LightGlue weights
 //! (exported to ONNX by the set-up), on real pages:
+//! - the 8-bit XFeat finds the fp32 graph's keypoints with nearly its descriptors;
 //! - `xfeat-mnn` on fragments turned through the rotation experiment: at the turns it searches
 //!   (0 and 180 degrees among the experiment's) every fragment is located Good, and most of the
 //!   other angles too, within XFeat's tolerance of about 20 degrees;
@@ -12,7 +13,11 @@
 //!   and `cascade-disk` more very strongly damaged, shrunken ones than `cascade`;
 //! - the SuperPoint runner decodes a graph of the published architecture (random weights, as
 //!   no registry has the real ones): coordinates, border, mask, descriptors, wrong graphs; the
-//!   SuperGlue runner reads one of its published architecture (random weights too).
+//!   SuperGlue runner reads one of its published architecture (random weights too);
+//! - the SE2-LoFTR runner, on its two graphs of the published architecture (random weights),
+//!   finds the matches SE2-LoFTR's own code finds on the same pair, most of them at the true
+//!   offset, and keeps to the cells of an image that is not a multiple of 32; `se2loftr` on
+//!   them places a fragment turned by 90 degrees.
 
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
 use folio_eval::damage::DamageLevel;
@@ -25,8 +30,9 @@ use folio_vision::learned::aliked::{self, Aliked, AlikedVariant};
 use folio_vision::learned::disk::{self, Disk};
 use folio_vision::learned::glue::{Glue, GlueKind, KeypointSet};
 use folio_vision::learned::keypoints::Keypoints;
+use folio_vision::learned::se2loftr::{DenseMatch, Se2Loftr};
 use folio_vision::learned::superpoint::{self, SuperPoint};
-use folio_vision::learned::xfeat::{self, XFeat};
+use folio_vision::learned::xfeat::{self, XFeat, XFeatWeights};
 use folio_vision::methods::learned::{ALIKED_LIGHTGLUE_FILE, DISK_LIGHTGLUE_FILE, LIGHTERGLUE_FILE};
 use folio_vision::onnx::ModelStore;
 use opencv::core::{self, Mat, Rect, Scalar};
@@ -83,6 +89,46 @@ fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
     assert_eq!(searched, 1.0, "every fragment at 0 and 180 degrees is Good");
     let all = good(&|_| true);
     assert!(all >= 0.6, "{all:.2} of all turns Good");
+}
+
+#[test]
+fn the_8_bit_xfeat_finds_the_fp32_keypoints_with_nearly_the_same_descriptors() {
+    let store = ModelStore::in_user_cache_dir();
+    let mut float = XFeat::load(&store, XFeatWeights::Float32, 2).expect("XFeat model (run scripts/models/fetch.py)");
+    let mut int8 = XFeat::load(&store, XFeatWeights::Int8, 2).expect("8-bit XFeat model (run scripts/models/fetch.py)");
+    let image = page_crop(Rect::new(1000, 700, 500, 380));
+    let (reference, quantized) = (
+        float.detect(&image, None, 512).expect("fp32 detect"),
+        int8.detect(&image, None, 512).expect("int8 detect"),
+    );
+    assert_eq!(quantized.points.len(), 512, "the crop has 512 keypoints");
+    let dim = xfeat::DESCRIPTOR_DIM;
+    let mut cosines: Vec<f32> = quantized
+        .points
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let j = reference
+                .points
+                .iter()
+                .position(|q| (q.x - p.x).abs() <= 1.0 && (q.y - p.y).abs() <= 1.0)?;
+            let (a, b) = (
+                &quantized.descriptors[i * dim..(i + 1) * dim],
+                &reference.descriptors[j * dim..(j + 1) * dim],
+            );
+            Some(a.iter().zip(b).map(|(x, y)| x * y).sum())
+        })
+        .collect();
+    // Measured: 445 of the 8-bit XFeat's 512 keypoints within a pixel of an fp32 one, their
+    // descriptors' cosine 0.995 in the median.
+    assert!(
+        cosines.len() >= 384,
+        "{} of 512 keypoints within a pixel of fp32's",
+        cosines.len()
+    );
+    cosines.sort_by(f32::total_cmp);
+    let median = cosines[cosines.len() / 2];
+    assert!(median >= 0.95, "median descriptor cosine {median}");
 }
 
 /// Detects keypoints (with `detect`) in a crop of a real page and in a larger crop around it,
@@ -161,7 +207,7 @@ fn assert_matches_at_the_true_position(
 #[test]
 fn lighterglue_matches_xfeat_keypoints_of_a_crop_to_the_page_around_it() {
     let store = ModelStore::in_user_cache_dir();
-    let mut network = XFeat::load(&store, 2).expect("XFeat model (run scripts/models/fetch.py)");
+    let mut network = XFeat::load(&store, XFeatWeights::Float32, 2).expect("XFeat model (run scripts/models/fetch.py)");
     let mut matcher = Glue::load(&store, LIGHTERGLUE_FILE, GlueKind::LightGlue, xfeat::DESCRIPTOR_DIM, 2)
         .expect("LighterGlue model (run scripts/models/fetch.py)");
     // Measured: 102 of 150 LighterGlue matches within 2 px, 123 within 4 px (DISK: 115 of 115).
@@ -421,4 +467,197 @@ fn a_graph_of_another_contract_is_refused_naming_its_file() {
         message.contains("xfeat.onnx") && message.contains("[1, 65,"),
         "{message}"
     );
+}
+
+const SE2LOFTR_COARSE_RANDOM: &str = "se2loftr-coarse-random.onnx";
+const SE2LOFTR_FINE_RANDOM: &str = "se2loftr-fine-random.onnx";
+
+/// The pair the SE2-LoFTR export matched with the package's own code (`export_se2loftr.py`):
+/// the two images, the crop's offset and the matches (x0, y0, x1, y1, confidence).
+struct Se2LoftrReference {
+    image0: Mat,
+    image1: Mat,
+    offset: (f32, f32),
+    threshold: f32,
+    matches: Vec<[f32; 5]>,
+}
+
+fn se2loftr_reference(store: &ModelStore) -> Se2LoftrReference {
+    let path = store.dir().join("se2loftr-coarse-random.reference.json");
+    let text = std::fs::read_to_string(&path).expect("SE2-LoFTR reference pair (run scripts/models/fetch.py)");
+    let json: serde_json::Value = serde_json::from_str(&text).expect("reference JSON");
+    let image = |key: &str| {
+        let gray: Vec<u8> = json[key]["gray"]
+            .as_array()
+            .expect("pixels")
+            .iter()
+            .map(|v| v.as_u64().expect("gray value") as u8)
+            .collect();
+        let height = json[key]["height"].as_i64().expect("height") as i32;
+        Mat::from_slice(&gray)
+            .expect("mat")
+            .reshape(1, height)
+            .expect("reshape")
+            .try_clone()
+            .expect("copy")
+    };
+    let number = |v: &serde_json::Value| v.as_f64().expect("number") as f32;
+    Se2LoftrReference {
+        image0: image("image0"),
+        image1: image("image1"),
+        offset: (number(&json["offset"][0]), number(&json["offset"][1])),
+        threshold: number(&json["threshold"]),
+        matches: json["matches"]
+            .as_array()
+            .expect("matches")
+            .iter()
+            .map(|m| std::array::from_fn(|k| number(&m[k])))
+            .collect(),
+    }
+}
+
+/// The reference pair and the runner on the set-up's random-weight graphs.
+fn random_se2loftr() -> (Se2LoftrReference, Se2Loftr) {
+    let store = ModelStore::in_user_cache_dir();
+    let network = Se2Loftr::load(&store, SE2LOFTR_COARSE_RANDOM, SE2LOFTR_FINE_RANDOM, 2)
+        .expect("SE2-LoFTR random-weight graphs (run scripts/models/fetch.py)");
+    (se2loftr_reference(&store), network)
+}
+
+/// Checks that at least half of `matches` put image 0's point at `offset` from image 1's,
+/// within 4 px.
+fn assert_mostly_at(matches: &[DenseMatch], offset: (f32, f32)) {
+    let on_offset = matches
+        .iter()
+        .filter(|m| ((m.b.x - m.a.x - offset.0).powi(2) + (m.b.y - m.a.y - offset.1).powi(2)).sqrt() <= 4.0)
+        .count();
+    assert!(
+        on_offset * 2 >= matches.len(),
+        "{on_offset} of {} at the offset",
+        matches.len()
+    );
+}
+
+#[test]
+fn the_se2loftr_runner_finds_the_matches_of_se2loftr_s_own_code() {
+    let (reference, mut network) = random_se2loftr();
+    let matches = network
+        .match_pair(&reference.image0, &reference.image1, reference.threshold)
+        .expect("match");
+    // The same cells (image 0's points are their corners) and the same fine positions.
+    let reproduced = reference
+        .matches
+        .iter()
+        .filter(|r| {
+            matches
+                .iter()
+                .any(|m| (m.a.x, m.a.y) == (r[0], r[1]) && (m.b.x - r[2]).abs() < 0.05 && (m.b.y - r[3]).abs() < 0.05)
+        })
+        .count();
+    // Measured: all 63 of the package's matches, no other.
+    assert!(
+        reference.matches.len() >= 40,
+        "{} reference matches",
+        reference.matches.len()
+    );
+    assert!(
+        reproduced as f64 >= 0.95 * reference.matches.len() as f64 && matches.len() <= reference.matches.len() + 3,
+        "{reproduced} of {} reference matches reproduced, {} found",
+        reference.matches.len(),
+        matches.len()
+    );
+    // Measured: about two thirds within 4 px of the crop's offset, even with random weights.
+    assert_mostly_at(&matches, reference.offset);
+}
+
+#[test]
+fn the_se2loftr_runner_keeps_to_the_cells_of_an_image_of_any_size() {
+    let (reference, mut network) = random_se2loftr();
+    // 150 × 115: padded to 160 × 128, the padding and a 2-cell border never matched.
+    let (width, height) = (150, 115);
+    let image0 = Mat::roi(&reference.image0, Rect::new(0, 0, width, height))
+        .expect("roi")
+        .try_clone()
+        .expect("copy");
+    let matches = network
+        .match_pair(&image0, &reference.image1, reference.threshold)
+        .expect("match");
+    // Measured: 63 matches, 46 of them at the crop's offset.
+    assert!(matches.len() >= 20, "{} matches", matches.len());
+    let (cells_w, cells_h) = ((width as f32 / 8.0).ceil(), (height as f32 / 8.0).ceil());
+    let (image1_w, image1_h) = (reference.image1.cols() as f32, reference.image1.rows() as f32);
+    for m in &matches {
+        let (column, row) = (m.a.x / 8.0, m.a.y / 8.0);
+        assert!(column.fract() == 0.0 && row.fract() == 0.0, "{m:?} is on the 8 px grid");
+        assert!(
+            (2.0..cells_w - 2.0).contains(&column) && (2.0..cells_h - 2.0).contains(&row),
+            "{m:?} inside the border"
+        );
+        assert!(
+            (0.0..image1_w).contains(&m.b.x) && (0.0..image1_h).contains(&m.b.y),
+            "{m:?} inside image 1"
+        );
+        assert!(m.confidence > reference.threshold && m.confidence <= 1.0, "{m:?}");
+    }
+    assert_mostly_at(&matches, reference.offset);
+}
+
+#[test]
+fn se2loftr_locates_a_fragment_turned_by_a_right_angle_with_the_random_weight_graphs() {
+    use folio_vision::matcher::Matcher;
+    use folio_vision::methods::se2loftr::Se2LoftrMethod;
+    use folio_vision::methods::SearchSettings;
+    use folio_vision::{FragmentImage, Template};
+    let page = page_crop(Rect::new(900, 600, 640, 480));
+    let template = Template::from_image("page crop", &page).expect("template");
+    // A 240 × 200 piece at (200, 152) with a corner torn off, turned by 90° clockwise. Random
+    // weights match only content that lies on the same 8 px cells in both images, so the
+    // piece's corner is on a cell corner: the search's turn by 270° puts it back exactly.
+    let piece = Mat::roi(&page, Rect::new(200, 152, 240, 200))
+        .expect("roi")
+        .try_clone()
+        .expect("copy");
+    let mut mask = Mat::new_rows_cols_with_default(200, 240, core::CV_8UC1, Scalar::all(255.0)).expect("mask");
+    let corner = core::Vector::<core::Point>::from_iter([
+        core::Point::new(0, 0),
+        core::Point::new(40, 0),
+        core::Point::new(0, 40),
+    ]);
+    imgproc::fill_convex_poly(&mut mask, &corner, Scalar::all(0.0), imgproc::LINE_8, 0).expect("corner");
+    let mut bgra = Mat::default();
+    let mut channels = core::Vector::<Mat>::new();
+    for _ in 0..3 {
+        channels.push(piece.clone());
+    }
+    channels.push(mask);
+    core::merge(&channels, &mut bgra).expect("merge");
+    let mut turned = Mat::default();
+    core::rotate(&bgra, &mut turned, core::ROTATE_90_CLOCKWISE).expect("rotate");
+    let fragment = FragmentImage::from_bgra("turned piece", &turned).expect("fragment");
+    // Random weights give confidences far below the official threshold: every mutual best
+    // counts; and their features describe only the finer texture: the fragment at full size.
+    let random = Se2LoftrMethod::with_graphs(SE2LOFTR_COARSE_RANDOM, SE2LOFTR_FINE_RANDOM);
+    let method = Se2LoftrMethod {
+        threshold: 0.0,
+        search: SearchSettings {
+            working_scale: 1.0,
+            ..random.search.clone()
+        },
+        ..random
+    };
+    let mut index = method
+        .index_template(&template, &FeatureCache::disabled())
+        .expect("index (run scripts/models/fetch.py)");
+    let located = index.locate(&fragment).expect("locate").expect("a pose");
+    // A turned pixel (u, v) shows the piece's (v, 199 − u), at (200, 152) in the page.
+    let error = [(0.0, 0.0), (199.0, 0.0), (199.0, 239.0), (0.0, 239.0)]
+        .iter()
+        .map(|&(u, v)| {
+            let p = located.pose.apply(nalgebra::Point2::new(u, v));
+            ((p.x - (200.0 + v)).powi(2) + (p.y - (152.0 + 199.0 - u)).powi(2)).sqrt()
+        })
+        .sum::<f64>()
+        / 4.0;
+    // Measured: 1.9 px, 35 inliers, verified at 0.45 (at the search's turn by 270°).
+    assert!(error < 8.0, "mean corner error {error:.1} px");
 }

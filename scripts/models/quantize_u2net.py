@@ -17,18 +17,11 @@ where either says "table" (below 0.05) or "paper" (above 0.5), or the script fai
 is the segmentation: ``folio bench segment`` measures both graphs on Folio's own scenes.
 """
 
-import argparse
 import sys
-import tempfile
-from pathlib import Path
 
 import cv2
 import numpy as np
-import onnx
-import onnxruntime as ort
-from onnx import version_converter
-from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
-from onnxruntime.quantization.shape_inference import quant_pre_process
+from quantization import command_line, cpu_session, quantize, reference_pages
 
 SIDE = 320
 MEAN = np.array([0.485, 0.456, 0.406], np.float32)
@@ -38,14 +31,6 @@ CALIBRATION_SCENES = 24
 CHECK_SCENES = 6
 # Measured here: 91.5 to 97.5 % over the six check scenes; a broken quantization agrees on about half.
 MIN_AGREEMENT = 0.88
-
-
-def reference_pages(folder):
-    pages = [cv2.imread(str(p), cv2.IMREAD_COLOR) for p in sorted(folder.glob("*/*")) if p.suffix in {".png", ".jpg"}]
-    pages = [p for p in pages if p is not None]
-    if not pages:
-        raise SystemExit(f"quantize: no reference pages under {folder}")
-    return pages
 
 
 def table_scene(pages, rng):
@@ -87,40 +72,18 @@ def network_input(frame):
     return ((rgb - MEAN) / STD).transpose(2, 0, 1)[None].astype(np.float32)
 
 
-class Scenes(CalibrationDataReader):
-    def __init__(self, inputs, name):
-        self.feeds = iter([{name: x} for x in inputs])
-
-    def get_next(self):
-        return next(self.feeds, None)
-
-
 def saliency(session, x):
     out = session.run(None, {session.get_inputs()[0].name: x})[0].reshape(SIDE, SIDE)
     return (out - out.min()) / max(float(out.max() - out.min()), 1e-6)
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("references", type=Path)
-    parser.add_argument("source", type=Path)
-    parser.add_argument("out", type=Path)
-    args = parser.parse_args()
+    args = command_line(__doc__.splitlines()[0])
     rng = np.random.default_rng(2026)
     pages = reference_pages(args.references)
     inputs = [network_input(table_scene(pages, rng)) for _ in range(CALIBRATION_SCENES + CHECK_SCENES)]
-    with tempfile.TemporaryDirectory() as scratch:
-        raised, prepared = Path(scratch) / "opset13.onnx", Path(scratch) / "prepared.onnx"
-        onnx.save(version_converter.convert_version(onnx.load(str(args.source)), 13), str(raised))
-        quant_pre_process(str(raised), str(prepared))
-        name = ort.InferenceSession(str(prepared), providers=["CPUExecutionProvider"]).get_inputs()[0].name
-        quantize_static(str(prepared), str(args.out), Scenes(inputs[:CALIBRATION_SCENES], name),
-                        quant_format=QuantFormat.QDQ, activation_type=QuantType.QUInt8,
-                        weight_type=QuantType.QInt8, per_channel=True)
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = 2
-    full = ort.InferenceSession(str(args.source), options, providers=["CPUExecutionProvider"])
-    quantized = ort.InferenceSession(str(args.out), options, providers=["CPUExecutionProvider"])
+    quantize(args.source, args.out, inputs[:CALIBRATION_SCENES], opset=13)
+    full, quantized = cpu_session(args.source), cpu_session(args.out)
     for k, x in enumerate(inputs[CALIBRATION_SCENES:]):
         a, b = saliency(full, x), saliency(quantized, x)
         decided = (a < 0.05) | (a > 0.5) | (b < 0.05) | (b > 0.5)

@@ -3,7 +3,9 @@
 
 use crate::cache::FeatureCache;
 use crate::methods::staged::Staged;
-use crate::methods::{learned::LearnedMethod, robust_sift::RobustSift, sift_nn::SiftNearestNeighbour};
+use crate::methods::{
+    learned::LearnedMethod, robust_sift::RobustSift, se2loftr::Se2LoftrMethod, sift_nn::SiftNearestNeighbour,
+};
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::MatTraitConst;
@@ -68,12 +70,14 @@ pub fn available_methods() -> Vec<Box<dyn Matcher>> {
         Box::new(RobustSift::thorough()),
         Box::new(RobustSift::cascade()),
         Box::new(LearnedMethod::xfeat_mnn()),
+        Box::new(LearnedMethod::xfeat_mnn_int8()),
         Box::new(LearnedMethod::xfeat_lighterglue()),
         Box::new(LearnedMethod::disk_lightglue()),
         Box::new(LearnedMethod::aliked_lightglue()),
         Box::new(LearnedMethod::aliked_n16_lightglue()),
         Box::new(LearnedMethod::superpoint_nn()),
         Box::new(LearnedMethod::superpoint_superglue()),
+        Box::new(Se2LoftrMethod::official()),
         Box::new(Staged::new(
             "cascade-disk",
             "cascade, then disk-lightglue for the fragments cascade cannot verify",

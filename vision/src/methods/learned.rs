@@ -23,7 +23,7 @@
 //! LightGlue matches the fragment against that view. Its matches are fitted and verified like
 //! the others.
 
-use super::turned_search::{map_point, warp, PoseSearch, PreparedFragment, TurnedFragment};
+use super::turned_search::{map_point, turned_by_right_angle, warp, PoseSearch, SearchSettings, TurnedFragment};
 use crate::cache::FeatureCache;
 use crate::features::resize_by;
 use crate::learned::aliked::{self, Aliked, AlikedVariant};
@@ -32,11 +32,10 @@ use crate::learned::glue::{Glue, GlueKind, KeypointSet};
 use crate::learned::keypoints::Keypoints;
 use crate::learned::mutual_nn::mutual_nearest;
 use crate::learned::superpoint::{self, SuperPoint};
-use crate::learned::xfeat::{self, XFeat};
+use crate::learned::xfeat::{self, XFeat, XFeatWeights};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::morphology::morph;
 use crate::onnx::ModelStore;
-use crate::pose_fit::RansacParams;
 use crate::verify::VerificationPyramid;
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::{Located, Similarity2};
@@ -44,7 +43,6 @@ use opencv::core::{self, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
-use std::f64::consts::{FRAC_PI_2, PI};
 use std::ops::Range;
 
 /// The LighterGlue model file in the store.
@@ -65,8 +63,8 @@ const DIAGONALS: [f64; 4] = [45.0, 135.0, 225.0, 315.0];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeatureNetwork {
-    /// XFeat (64-value descriptors; LighterGlue).
-    XFeat,
+    /// XFeat (64-value descriptors; LighterGlue), fp32 or 8-bit.
+    XFeat(XFeatWeights),
     /// DISK (128-value descriptors; LightGlue).
     Disk,
     /// ALIKED (128-value descriptors; LightGlue), one of its trained variants.
@@ -80,7 +78,7 @@ impl FeatureNetwork {
     /// Every model file the network needs.
     fn model_files(self) -> Vec<&'static str> {
         match self {
-            FeatureNetwork::XFeat => vec![xfeat::MODEL_FILE],
+            FeatureNetwork::XFeat(weights) => vec![weights.file()],
             FeatureNetwork::Disk => vec![disk::MODEL_FILE],
             FeatureNetwork::Aliked(variant) => vec![variant.dense_file(), variant.descriptor_file()],
             FeatureNetwork::SuperPoint => vec![superpoint::MODEL_FILE],
@@ -90,7 +88,7 @@ impl FeatureNetwork {
     /// The learned matcher trained on the network's descriptors: its file and contract.
     fn matcher(self) -> (&'static str, GlueKind) {
         match self {
-            FeatureNetwork::XFeat => (LIGHTERGLUE_FILE, GlueKind::LightGlue),
+            FeatureNetwork::XFeat(_) => (LIGHTERGLUE_FILE, GlueKind::LightGlue),
             FeatureNetwork::Disk => (DISK_LIGHTGLUE_FILE, GlueKind::LightGlue),
             FeatureNetwork::Aliked(_) => (ALIKED_LIGHTGLUE_FILE, GlueKind::LightGlue),
             FeatureNetwork::SuperPoint => (SUPERGLUE_FILE, GlueKind::SuperGlue),
@@ -99,7 +97,7 @@ impl FeatureNetwork {
 
     fn descriptor_dim(self) -> usize {
         match self {
-            FeatureNetwork::XFeat => xfeat::DESCRIPTOR_DIM,
+            FeatureNetwork::XFeat(_) => xfeat::DESCRIPTOR_DIM,
             FeatureNetwork::Disk => disk::DESCRIPTOR_DIM,
             FeatureNetwork::Aliked(_) => aliked::DESCRIPTOR_DIM,
             FeatureNetwork::SuperPoint => superpoint::DESCRIPTOR_DIM,
@@ -108,7 +106,7 @@ impl FeatureNetwork {
 
     fn load(self, store: &ModelStore, threads: usize) -> Result<Extractor, VisionError> {
         Ok(match self {
-            FeatureNetwork::XFeat => Extractor::XFeat(XFeat::load(store, threads)?),
+            FeatureNetwork::XFeat(weights) => Extractor::XFeat(XFeat::load(store, weights, threads)?),
             FeatureNetwork::Disk => Extractor::Disk(Disk::load(store, threads)?),
             FeatureNetwork::Aliked(variant) => Extractor::Aliked(Aliked::load(store, variant, threads)?),
             FeatureNetwork::SuperPoint => {
@@ -178,16 +176,9 @@ pub struct LearnedMethod {
     /// `turns_deg` needs to cover only the angles between them: one network run on the
     /// fragment instead of one per right angle, for a product against four times the points.
     pub template_turns_deg: Vec<f64>,
-    /// Fragments are resized by this factor before the network sees them, or enlarged to
-    /// `min_fragment_side_px`; the template sizes should be as much smaller.
-    pub working_scale: f64,
-    /// Fragments whose side (square root of the area) is smaller are enlarged to it, at most
-    /// 4×.
-    pub min_fragment_side_px: f64,
-    /// Keypoints closer than this to the torn edge are dropped (they describe the cut).
-    pub edge_margin_px: i32,
-    /// Fit of fragment pixels to template pixels.
-    pub ransac: RansacParams,
+    /// How the fragment is prepared and its poses fitted and judged.
+    #[serde(flatten)]
+    pub search: SearchSettings,
     /// Turns of the fragment tried, in order, degrees; the search stops at the first that
     /// verifies well enough. With an upright template the right angles come first and the
     /// diagonals catch fragments turned too far from all four for the network; with the
@@ -198,14 +189,6 @@ pub struct LearnedMethod {
     /// has few inliers and an imprecise angle: the fragment is then matched once more, turned
     /// upright by that angle. `None`: never.
     pub realign_beyond_deg: Option<f64>,
-    /// Hypotheses per turn of the fragment.
-    pub max_hypotheses: usize,
-    /// A pose verified at least this well ends the search.
-    pub good_enough: f64,
-    /// The best pose is returned only if it verifies at least this well.
-    pub min_verification: f64,
-    /// CPU threads for the networks.
-    pub threads: usize,
 }
 
 impl LearnedMethod {
@@ -215,26 +198,27 @@ impl LearnedMethod {
         Self {
             name: "xfeat-mnn",
             summary: "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes and 4 right angles, fragment upright and at 45 degrees, verified",
-            features: FeatureNetwork::XFeat,
+            features: FeatureNetwork::XFeat(XFeatWeights::Float32),
             min_similarity: 0.5,
             refinement: None,
             template_top_k: 4096,
             fragment_top_k: 1024,
             template_scales: vec![1.0, 0.5, 0.25],
             template_turns_deg: RIGHT_ANGLES.to_vec(),
-            working_scale: 1.0,
-            min_fragment_side_px: 160.0,
-            edge_margin_px: 3,
-            ransac: RansacParams {
-                threshold_px: 6.0,
-                ..RansacParams::default()
-            },
+            search: SearchSettings::default(),
             turns_deg: vec![0.0, 45.0],
             realign_beyond_deg: Some(10.0),
-            max_hypotheses: 2,
-            good_enough: 0.3,
-            min_verification: 0.08,
-            threads: 2,
+        }
+    }
+
+    /// `xfeat-mnn-int8`: `xfeat-mnn` with the 8-bit XFeat, about a fifth faster per fragment
+    /// and a point or two less robust (docs/BENCHMARKS.md).
+    pub fn xfeat_mnn_int8() -> Self {
+        Self {
+            name: "xfeat-mnn-int8",
+            summary: "xfeat-mnn with XFeat quantized to 8 bits by the set-up: faster, slightly less robust",
+            features: FeatureNetwork::XFeat(XFeatWeights::Int8),
+            ..Self::xfeat_mnn()
         }
     }
 
@@ -268,9 +252,12 @@ impl LearnedMethod {
             summary: "DISK + mutual nearest neighbour, then DISK's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             features: FeatureNetwork::Disk,
             template_scales: vec![0.5, 0.25, 0.125],
-            working_scale: 0.5,
             refinement: xfeat.refinement.map(|r| LightGlueRefinement { top_k: 512, ..r }),
-            good_enough: 0.15,
+            search: SearchSettings {
+                working_scale: 0.5,
+                good_enough: 0.15,
+                ..SearchSettings::default()
+            },
             ..xfeat
         }
         .with_upright_template()
@@ -279,12 +266,16 @@ impl LearnedMethod {
     /// `aliked-lightglue`: ALIKED-n16rot with mutual nearest neighbours, then ALIKED's
     /// LightGlue around the three leading hypotheses when none verified well enough.
     pub fn aliked_lightglue() -> Self {
+        let xfeat = Self::xfeat_lighterglue();
         Self {
             name: "aliked-lightglue",
             summary: "ALIKED-n16rot + mutual nearest neighbour, then ALIKED's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             features: FeatureNetwork::Aliked(AlikedVariant::N16Rot),
-            good_enough: 0.15,
-            ..Self::xfeat_lighterglue()
+            search: SearchSettings {
+                good_enough: 0.15,
+                ..SearchSettings::default()
+            },
+            ..xfeat
         }
         .with_upright_template()
     }
@@ -407,7 +398,7 @@ impl Matcher for LearnedMethod {
         _cache: &FeatureCache,
     ) -> Result<Box<dyn TemplateIndex>, VisionError> {
         let store = ModelStore::in_user_cache_dir();
-        let mut network = self.features.load(&store, self.threads)?;
+        let mut network = self.features.load(&store, self.search.threads)?;
         let sizes = self
             .template_scales
             .iter()
@@ -433,14 +424,14 @@ impl Matcher for LearnedMethod {
             }
             turn_groups.push(start..pooled.points.len());
         }
-        if pooled.points.len() < self.ransac.min_inliers {
+        if pooled.points.len() < self.search.ransac.min_inliers {
             return Err(VisionError::TemplateWithoutFeatures {
                 name: template.name.clone(),
             });
         }
         let matcher = self
             .matcher_file()
-            .map(|(file, kind)| Glue::load(&store, file, kind, self.features.descriptor_dim(), self.threads))
+            .map(|(file, kind)| Glue::load(&store, file, kind, self.features.descriptor_dim(), self.search.threads))
             .transpose()?;
         Ok(Box::new(LearnedIndex {
             method: self.clone(),
@@ -490,30 +481,7 @@ struct TurnedCanvas {
 
 impl TurnedCanvas {
     fn new(image: &Mat, degrees: f64) -> Result<Self, VisionError> {
-        let (last_x, last_y) = (f64::from(image.cols() - 1), f64::from(image.rows() - 1));
-        // The same turn as `Similarity2::rotation_to_fit`, which moves (x, y) to (−y, x) at 90°.
-        let right_angle = match degrees.rem_euclid(360.0) {
-            0.0 => Some((None, Similarity2::identity())),
-            90.0 => Some((
-                Some(core::ROTATE_90_CLOCKWISE),
-                Similarity2::new(1.0, FRAC_PI_2, last_y, 0.0),
-            )),
-            180.0 => Some((Some(core::ROTATE_180), Similarity2::new(1.0, PI, last_x, last_y))),
-            270.0 => Some((
-                Some(core::ROTATE_90_COUNTERCLOCKWISE),
-                Similarity2::new(1.0, -FRAC_PI_2, 0.0, last_x),
-            )),
-            _ => None,
-        };
-        if let Some((code, canvas_t_image)) = right_angle {
-            let turned = match code {
-                Some(code) => {
-                    let mut turned = Mat::default();
-                    core::rotate(image, &mut turned, code)?;
-                    turned
-                }
-                None => image.try_clone()?,
-            };
+        if let Some((turned, canvas_t_image)) = turned_by_right_angle(image, degrees)? {
             return Ok(Self {
                 image: turned,
                 inside: None,
@@ -577,13 +545,8 @@ impl TemplateIndex for LearnedIndex {
             pyramid,
             ..
         } = self;
-        let prepared = PreparedFragment::new(
-            fragment,
-            method.edge_margin_px,
-            method.min_fragment_side_px,
-            method.working_scale,
-        )?;
-        let mut search = PoseSearch::new(fragment, pyramid, method.good_enough);
+        let prepared = method.search.prepare(fragment)?;
+        let mut search = PoseSearch::new(fragment, pyramid, method.search.good_enough);
         let mut match_turn =
             |degrees: f64, groups: &[Range<usize>], search: &mut PoseSearch| -> Result<bool, VisionError> {
                 let turned = prepared.turned(degrees)?;
@@ -600,8 +563,8 @@ impl TemplateIndex for LearnedIndex {
                     &pairs,
                     |a| map_point(&turned.fragment_t_turned, found.points[a]),
                     |b| template.points[b],
-                    &method.ransac,
-                    method.max_hypotheses,
+                    &method.search.ransac,
+                    method.search.max_hypotheses,
                 )
             };
         let mut tried = Vec::new();
@@ -650,14 +613,14 @@ impl TemplateIndex for LearnedIndex {
                     &pairs,
                     |a| map_point(&fragment_view.fragment_t_turned, fragment_keypoints.points[a]),
                     |b| map_point(&view.template_t_view, view_keypoints.points[b]),
-                    &method.ransac,
-                    method.max_hypotheses,
+                    &method.search.ransac,
+                    method.search.max_hypotheses,
                 )? {
                     break;
                 }
             }
         }
-        Ok(search.finish(method.min_verification))
+        Ok(search.finish(method.search.min_verification))
     }
 }
 

@@ -2,6 +2,9 @@
 
 pub mod learned;
 pub mod robust_sift;
+pub mod se2loftr;
 pub mod sift_nn;
 pub mod staged;
 mod turned_search;
+
+pub use turned_search::SearchSettings;

@@ -15,6 +15,66 @@ use nalgebra::Point2;
 use opencv::core::{self, Mat, Point2f, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
+use serde::Serialize;
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// What a turned search needs, whichever network matches: how the fragment is prepared, how
+/// poses are fitted to the matches, and when one is good enough.
+#[derive(Debug, Clone, Serialize)]
+pub struct SearchSettings {
+    /// Fragments are resized by this factor before the network sees them, or enlarged to
+    /// `min_fragment_side_px`; the template sizes should be as much smaller.
+    pub working_scale: f64,
+    /// Fragments whose side (square root of the area) is smaller are enlarged to it, at most
+    /// 4×.
+    pub min_fragment_side_px: f64,
+    /// Matches closer than this to the torn edge are dropped (they describe the cut).
+    pub edge_margin_px: i32,
+    /// Fit of fragment pixels to template pixels.
+    pub ransac: RansacParams,
+    /// Hypotheses fitted to each set of matches.
+    pub max_hypotheses: usize,
+    /// A pose verified at least this well ends the search.
+    pub good_enough: f64,
+    /// The best pose is returned only if it verifies at least this well.
+    pub min_verification: f64,
+    /// CPU threads for the networks.
+    pub threads: usize,
+}
+
+impl Default for SearchSettings {
+    /// What the learned methods start from (`xfeat-mnn`'s settings): the fragment at full size,
+    /// enlarged to a side of 160 px, 3 px of torn edge dropped; 2 similarities fitted to each
+    /// set of matches with a 6 px RANSAC threshold; a pose verified at 0.3 ends the search and
+    /// one below 0.08 is not returned; 2 threads.
+    fn default() -> Self {
+        Self {
+            working_scale: 1.0,
+            min_fragment_side_px: 160.0,
+            edge_margin_px: 3,
+            ransac: RansacParams {
+                threshold_px: 6.0,
+                ..RansacParams::default()
+            },
+            max_hypotheses: 2,
+            good_enough: 0.3,
+            min_verification: 0.08,
+            threads: 2,
+        }
+    }
+}
+
+impl SearchSettings {
+    /// `fragment` prepared for these settings ([`PreparedFragment::new`]).
+    pub(crate) fn prepare(&self, fragment: &FragmentImage) -> Result<PreparedFragment, VisionError> {
+        PreparedFragment::new(
+            fragment,
+            self.edge_margin_px,
+            self.min_fragment_side_px,
+            self.working_scale,
+        )
+    }
+}
 
 /// A fragment ready to be turned: background filled, mask eroded away from the torn edge, both
 /// resized to the network's working scale, or enlarged when the fragment is small.
@@ -69,6 +129,43 @@ impl PreparedFragment {
             fragment_t_turned: turned_t_enlarged.then_after(&self.enlarged_t_fragment).inverse(),
         })
     }
+
+    /// [`PreparedFragment::turned`], except that a right angle moves the pixels exactly
+    /// ([`turned_by_right_angle`]), on a canvas of the fragment's own size.
+    pub fn turned_exactly(&self, degrees: f64) -> Result<TurnedFragment, VisionError> {
+        match (
+            turned_by_right_angle(&self.image, degrees)?,
+            turned_by_right_angle(&self.mask, degrees)?,
+        ) {
+            (Some((image, turned_t_enlarged)), Some((mask, _))) => Ok(TurnedFragment {
+                image,
+                mask,
+                fragment_t_turned: turned_t_enlarged.then_after(&self.enlarged_t_fragment).inverse(),
+            }),
+            _ => self.turned(degrees),
+        }
+    }
+}
+
+/// `image` turned by `degrees` when that is a right angle (0, 90, 180 or 270 up to whole
+/// turns), moving the pixels exactly (OpenCV's `rotate`), with the map from the image's pixels
+/// to the turned one's; `None` for any other angle. The turn is the one of
+/// `Similarity2::rotation_to_fit`, which moves (x, y) to (−y, x) at 90°.
+pub(crate) fn turned_by_right_angle(image: &Mat, degrees: f64) -> Result<Option<(Mat, Similarity2)>, VisionError> {
+    let (last_x, last_y) = (f64::from(image.cols() - 1), f64::from(image.rows() - 1));
+    let (code, turned_t_image) = match degrees.rem_euclid(360.0) {
+        0.0 => return Ok(Some((image.try_clone()?, Similarity2::identity()))),
+        90.0 => (core::ROTATE_90_CLOCKWISE, Similarity2::new(1.0, FRAC_PI_2, last_y, 0.0)),
+        180.0 => (core::ROTATE_180, Similarity2::new(1.0, PI, last_x, last_y)),
+        270.0 => (
+            core::ROTATE_90_COUNTERCLOCKWISE,
+            Similarity2::new(1.0, -FRAC_PI_2, 0.0, last_x),
+        ),
+        _ => return Ok(None),
+    };
+    let mut turned = Mat::default();
+    core::rotate(image, &mut turned, code)?;
+    Ok(Some((turned, turned_t_image)))
 }
 
 /// The best-verified pose so far of one fragment, and every pose verified on the way.

@@ -5,7 +5,8 @@ use super::ModelStore;
 use crate::VisionError;
 use ndarray::{Array4, ArrayView, ArrayViewD, Dimension};
 use ort::session::{RunOptions, Session, SessionInputValue};
-use ort::value::TensorRef;
+use ort::value::{PrimitiveTensorElementType, TensorRef};
+use std::fmt::Debug;
 use std::path::{Path, PathBuf};
 
 /// Input values (pixels of a one-channel image) above which a run of a graph with inputs of
@@ -102,10 +103,11 @@ impl Graph {
         })
     }
 
-    /// An input for [`Graph::run`] that borrows `array` (which must be in standard layout).
-    pub fn tensor<'a, D: Dimension + 'static>(
+    /// An input for [`Graph::run`] that borrows `array` (which must be in standard layout), of
+    /// `f32`, `i64` or another element type ONNX Runtime has.
+    pub fn tensor<'a, T: PrimitiveTensorElementType + Clone + Debug + 'static, D: Dimension + 'static>(
         &self,
-        array: impl Into<ArrayView<'a, f32, D>>,
+        array: impl Into<ArrayView<'a, T, D>>,
     ) -> Result<SessionInputValue<'a>, VisionError> {
         Ok(TensorRef::from_array_view(array.into())
             .map_err(model_error(&self.path))?

@@ -65,6 +65,11 @@ fn environment() -> Result<&'static Environment, VisionError> {
 
 /// Opens `model` for inference on `threads` CPU threads, with all graph optimisations.
 /// Errors name the runtime library or the model file.
+///
+/// The threads sleep between runs instead of spinning: Folio's own work between runs (mutual
+/// nearest neighbours on rayon's threads, verification, segmentation's full-resolution steps)
+/// needs the same cores. On 2 cores this made `xfeat-mnn` about 10 % faster per fragment and
+/// left U²-NetP's time per frame as it was.
 pub fn open_session(model: &Path, threads: usize) -> Result<Session, VisionError> {
     let environment = environment()?;
     let model_error = |e: ort::Error| VisionError::Model {
@@ -76,6 +81,8 @@ pub fn open_session(model: &Path, threads: usize) -> Result<Session, VisionError
         .with_optimization_level(GraphOptimizationLevel::Level3)
         .map_err(|e| model_error(e.into()))?
         .with_intra_threads(threads.max(1))
+        .map_err(|e| model_error(e.into()))?
+        .with_intra_op_spinning(false)
         .map_err(|e| model_error(e.into()))?
         .commit_from_file(model)
         .map_err(model_error)
