@@ -3,7 +3,8 @@
 //! - the 8-bit XFeat finds the fp32 graph's keypoints with nearly its descriptors;
 //! - `xfeat-mnn` on fragments turned through the rotation experiment: at the turns it searches
 //!   (0 and 180 degrees among the experiment's) every fragment is located Good, and most of the
-//!   other angles too, within XFeat's tolerance of about 20 degrees;
+//!   other angles too, within XFeat's tolerance of about 20 degrees; `xfeat-mnn-int8` every
+//!   upright one and most of the others;
 //! - LighterGlue on XFeat's keypoints, and LightGlue on DISK's and on ALIKED's, match a crop of
 //!   a page to a larger crop around it at the true offset, and most of ALIKED-n16rot's matches
 //!   of the crop turned by 90 degrees are still at the true position;
@@ -78,17 +79,28 @@ fn good_count(trials: &[Trial], method: &str) -> usize {
 
 #[test]
 fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
-    let config = two_documents_config(&["xfeat-mnn"], DamageLevel::None, Experiment::Rotation);
-    let run = run_bench(&config, &FeatureCache::disabled(), &|_| {}).expect("bench (is the XFeat model installed?)");
+    let config = two_documents_config(
+        &["xfeat-mnn", "xfeat-mnn-int8"],
+        DamageLevel::None,
+        Experiment::Rotation,
+    );
+    let run = run_bench(&config, &FeatureCache::disabled(), &|_| {}).expect("bench (are the XFeat models installed?)");
     assert!(run.trials.iter().all(|t| t.error.is_none()), "no trial errors");
-    let good = |keep: &dyn Fn(&Trial) -> bool| {
-        let kept: Vec<&Trial> = run.trials.iter().filter(|t| keep(t)).collect();
+    let good = |method: &str, keep: &dyn Fn(&Trial) -> bool| {
+        let kept: Vec<&Trial> = run.trials.iter().filter(|t| t.method == method && keep(t)).collect();
         kept.iter().filter(|t| t.grade == Grade::Good).count() as f64 / kept.len() as f64
     };
-    let searched = good(&|t| t.value == 0.0 || t.value == 180.0);
+    let searched = good("xfeat-mnn", &|t| t.value == 0.0 || t.value == 180.0);
     assert_eq!(searched, 1.0, "every fragment at 0 and 180 degrees is Good");
-    let all = good(&|_| true);
-    assert!(all >= 0.6, "{all:.2} of all turns Good");
+    // The 8-bit XFeat loses one of the small form fragment's turns by 180° (and grades the
+    // other form fragment there Moderate), so only the upright ones are asserted for it.
+    let upright = good("xfeat-mnn-int8", &|t| t.value == 0.0);
+    assert_eq!(upright, 1.0, "every upright fragment is Good in 8 bits");
+    // Measured: 31 and 30 of the 40 trials Good.
+    for method in ["xfeat-mnn", "xfeat-mnn-int8"] {
+        let all = good(method, &|_| true);
+        assert!(all >= 0.6, "{method}: {all:.2} of all turns Good");
+    }
 }
 
 #[test]

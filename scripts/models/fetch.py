@@ -102,7 +102,7 @@ DERIVED = [
     # reference pages; 2.2 times faster on the CPU.
     ("u2netp-int8.onnx", "u2netp.onnx", ["quantize_u2net.py", str(REFERENCES)], "MIT"),
     # XFeat's backbone with 8-bit weights and activations (its keypoint heads in fp32),
-    # calibrated on pages and torn-looking pieces of the reference pages; `xfeat-mnn` runs it.
+    # calibrated on pages and torn-looking pieces of the reference pages; `xfeat-mnn-int8` runs it.
     ("xfeat-int8.onnx", "xfeat.onnx", ["quantize_xfeat.py", str(REFERENCES)], "Apache-2.0"),
 ]
 
