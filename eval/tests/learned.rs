@@ -92,11 +92,11 @@ fn xfeat_locates_turned_fragments_of_a_photograph_and_a_form() {
     };
     let searched = good("xfeat-mnn", &|t| t.value == 0.0 || t.value == 180.0);
     assert_eq!(searched, 1.0, "every fragment at 0 and 180 degrees is Good");
-    // The 8-bit XFeat loses one of the small form fragment's turns by 180° (and grades the
-    // other form fragment there Moderate), so only the upright ones are asserted for it.
+    // Seen by the 8-bit XFeat, the small form fragment turned by 180° is not found, so only
+    // the upright fragments are asserted for it.
     let upright = good("xfeat-mnn-int8", &|t| t.value == 0.0);
     assert_eq!(upright, 1.0, "every upright fragment is Good in 8 bits");
-    // Measured: 31 and 30 of the 40 trials Good.
+    // Measured: 31 and 32 of the 40 trials Good.
     for method in ["xfeat-mnn", "xfeat-mnn-int8"] {
         let all = good(method, &|_| true);
         assert!(all >= 0.6, "{method}: {all:.2} of all turns Good");

@@ -160,6 +160,10 @@ pub struct LearnedMethod {
     pub summary: &'static str,
     /// The keypoint network.
     pub features: FeatureNetwork,
+    /// The network the template is indexed with when it is not `features`: the same network at
+    /// another precision, whose descriptors are comparable (the template is indexed once per
+    /// page, so its precision costs little).
+    pub template_features: Option<FeatureNetwork>,
     /// Least cosine similarity of a mutual nearest neighbour pair.
     pub min_similarity: f32,
     /// LightGlue where mutual nearest neighbours found no pose good enough (`None`: not
@@ -199,6 +203,7 @@ impl LearnedMethod {
             name: "xfeat-mnn",
             summary: "XFeat (ONNX) + mutual nearest neighbour + RANSAC similarity, template at 3 sizes and 4 right angles, fragment upright and at 45 degrees, verified",
             features: FeatureNetwork::XFeat(XFeatWeights::Float32),
+            template_features: None,
             min_similarity: 0.5,
             refinement: None,
             template_top_k: 4096,
@@ -211,13 +216,15 @@ impl LearnedMethod {
         }
     }
 
-    /// `xfeat-mnn-int8`: `xfeat-mnn` with the 8-bit XFeat, about a fifth faster per fragment
-    /// and a point or two less robust (docs/BENCHMARKS.md).
+    /// `xfeat-mnn-int8`: `xfeat-mnn` with the fragments seen by the 8-bit XFeat, about a
+    /// fifth faster per fragment. The template is still indexed in fp32: that costs only once
+    /// per page, and fails fewer fragments than indexing it in 8 bits too (docs/BENCHMARKS.md).
     pub fn xfeat_mnn_int8() -> Self {
         Self {
             name: "xfeat-mnn-int8",
-            summary: "xfeat-mnn with XFeat quantized to 8 bits by the set-up: faster, slightly less robust",
+            summary: "xfeat-mnn with the fragments seen by XFeat quantized to 8 bits (the template in fp32): faster, about as robust",
             features: FeatureNetwork::XFeat(XFeatWeights::Int8),
+            template_features: Some(FeatureNetwork::XFeat(XFeatWeights::Float32)),
             ..Self::xfeat_mnn()
         }
     }
@@ -372,6 +379,11 @@ impl Matcher for LearnedMethod {
             .features
             .model_files()
             .into_iter()
+            .chain(
+                self.template_features
+                    .map(FeatureNetwork::model_files)
+                    .unwrap_or_default(),
+            )
             .chain(self.matcher_file().map(|(file, _)| file))
             .find_map(|file| store.model_path(file).err())?;
         let user_export = |path: &std::path::Path| match path.file_name()?.to_str()? {
@@ -398,7 +410,10 @@ impl Matcher for LearnedMethod {
         _cache: &FeatureCache,
     ) -> Result<Box<dyn TemplateIndex>, VisionError> {
         let store = ModelStore::in_user_cache_dir();
-        let mut network = self.features.load(&store, self.search.threads)?;
+        let mut template_network = self
+            .template_features
+            .unwrap_or(self.features)
+            .load(&store, self.search.threads)?;
         let sizes = self
             .template_scales
             .iter()
@@ -414,7 +429,7 @@ impl Matcher for LearnedMethod {
         for &degrees in &self.template_turns_deg {
             let start = pooled.points.len();
             for (resized, top_k, template_t_resized) in &sizes {
-                let (found, resized_t_seen) = detect_turned(&mut network, resized, degrees, *top_k)?;
+                let (found, resized_t_seen) = detect_turned(&mut template_network, resized, degrees, *top_k)?;
                 let template_t_seen = template_t_resized.then_after(&resized_t_seen);
                 pooled
                     .points
@@ -429,6 +444,10 @@ impl Matcher for LearnedMethod {
                 name: template.name.clone(),
             });
         }
+        let network = match self.template_features {
+            Some(_) => self.features.load(&store, self.search.threads)?,
+            None => template_network,
+        };
         let matcher = self
             .matcher_file()
             .map(|(file, kind)| Glue::load(&store, file, kind, self.features.descriptor_dim(), self.search.threads))
