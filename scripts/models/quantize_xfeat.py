@@ -48,10 +48,11 @@ def page_at(page, scale):
     return cv2.resize(page, None, fx=factor, fy=factor, interpolation=cv2.INTER_AREA)
 
 
-def piece(pages, rng):
-    """A torn-looking piece of a page, its outside at its mean gray, turned on a black canvas."""
+def piece(templates, rng):
+    """A torn-looking piece of a template (a page at 1600 px), its outside at its mean gray,
+    turned on a black canvas."""
     while True:
-        page = page_at(pages[rng.integers(len(pages))], 1.0)
+        page = templates[rng.integers(len(templates))]
         side = int(rng.uniform(120, 480))
         h, w = page.shape
         if h > side and w > side:
@@ -88,8 +89,9 @@ def main():
     pages = reference_pages(args.references, cv2.IMREAD_GRAYSCALE)
     chosen = rng.permutation(len(pages))
     calibration = [padded(page_at(pages[i], scale)) for i in chosen[:CALIBRATION_PAGES // 2] for scale in (0.5, 0.25)]
-    calibration += [padded(piece(pages, rng)) for _ in range(CALIBRATION_PIECES)]
-    check = [padded(piece(pages, rng)) for _ in range(CHECK_PIECES)]
+    templates = [page_at(page, 1.0) for page in pages]
+    calibration += [padded(piece(templates, rng)) for _ in range(CALIBRATION_PIECES)]
+    check = [padded(piece(templates, rng)) for _ in range(CHECK_PIECES)]
     check.append(padded(page_at(pages[chosen[-1]], 0.5)))
     quantize(args.source, args.out, calibration, symbolic_shapes=False, keep_float=KEEP_FLOAT)
     full, quantized = cpu_session(args.source), cpu_session(args.out)

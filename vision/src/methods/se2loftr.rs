@@ -12,7 +12,6 @@
 use super::turned_search::{map_point, PoseSearch, SearchSettings};
 use crate::cache::FeatureCache;
 use crate::features::resize_by;
-use crate::learned::mutual_nn::Pair;
 use crate::learned::se2loftr::{Se2Loftr, COARSE_FILE, FINE_FILE};
 use crate::matcher::{Matcher, TemplateIndex};
 use crate::onnx::ModelStore;
@@ -150,26 +149,19 @@ impl TemplateIndex for Se2LoftrIndex {
                 x >= 0 && y >= 0 && x < width && y < turned.mask.rows() && mask[(y * width + x) as usize] != 0
             };
             for (view, template_t_view) in &self.sizes {
-                let matches: Vec<_> = self
+                let (src, dst): (Vec<_>, Vec<_>) = self
                     .network
                     .match_pair(&turned.image, view, method.threshold)?
                     .into_iter()
                     .filter(|m| on_fragment(m.a))
-                    .collect();
-                let pairs: Vec<Pair> = (0..matches.len())
-                    .map(|k| Pair {
-                        a: k,
-                        b: k,
-                        score: matches[k].confidence,
+                    .map(|m| {
+                        (
+                            map_point(&turned.fragment_t_turned, m.a),
+                            map_point(template_t_view, m.b),
+                        )
                     })
-                    .collect();
-                if search.consider_pairs(
-                    &pairs,
-                    |k| map_point(&turned.fragment_t_turned, matches[k].a),
-                    |k| map_point(template_t_view, matches[k].b),
-                    &method.search.ransac,
-                    method.search.max_hypotheses,
-                )? {
+                    .unzip();
+                if search.consider_points(&src, &dst, &method.search.ransac, method.search.max_hypotheses)? {
                     break 'turns;
                 }
             }

@@ -202,7 +202,19 @@ impl<'a> PoseSearch<'a> {
         max_hypotheses: usize,
     ) -> Result<bool, VisionError> {
         let (src, dst) = placed(pairs, &fragment_point, &template_point);
-        fit_hypotheses(&src, &dst, ransac, max_hypotheses, |fit| {
+        self.consider_points(&src, &dst, ransac, max_hypotheses)
+    }
+
+    /// [`PoseSearch::consider_pairs`] for correspondences already placed: fragment pixels `src`,
+    /// template pixels `dst`, one pair per index.
+    pub fn consider_points(
+        &mut self,
+        src: &[Point2f],
+        dst: &[Point2f],
+        ransac: &RansacParams,
+        max_hypotheses: usize,
+    ) -> Result<bool, VisionError> {
+        fit_hypotheses(src, dst, ransac, max_hypotheses, |fit| {
             self.verify(&fit.pose, fit.inlier_count())
         })?;
         Ok(self.is_done())
