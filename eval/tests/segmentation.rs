@@ -130,3 +130,17 @@ fn the_classical_method_and_u2netp_in_fp32_and_8_bits_find_every_fragment_of_a_s
     assert_finds_every_fragment(SegmentMethod::U2NetP, &scene);
     assert_finds_every_fragment(SegmentMethod::U2NetPInt8, &scene);
 }
+
+#[test]
+fn fragments_up_to_the_edge_of_the_view_are_found_by_the_classical_method_and_the_8_bit_u2netp() {
+    // Fragments lie across the border ring where the classical method first models the
+    // table, and the network misses pockets of table at the frame's edge; without the median
+    // filter the 8-bit U²-NetP took 9 pieces of table for fragments here.
+    let params = SceneParams {
+        margin_px: 0,
+        ..SceneParams::default()
+    };
+    let scene = render_scene(&pages(&params), 2033, &params).expect("scene");
+    assert_finds_every_fragment(SegmentMethod::Classical, &scene);
+    assert_finds_every_fragment(SegmentMethod::U2NetPInt8, &scene);
+}

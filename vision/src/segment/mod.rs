@@ -107,6 +107,10 @@ pub struct SegmentParams {
     pub min_fragment_px: i32,
     /// Holes in a fragment's mask up to this many pixels are filled (default 300).
     pub max_hole_px: i32,
+    /// Aperture of the median filter that takes the sensor's noise off the image before the
+    /// table is modelled (default 3 px; 1 turns it off). Without it about one bare-felt pixel
+    /// in ten scores as unlike the table.
+    pub denoise_px: i32,
     /// A pixel within this many table spreads of the table model is table-like (default 3).
     pub table_sigma: f32,
     /// A piece whose median paper score is below this many table spreads is table texture
@@ -145,6 +149,7 @@ impl Default for SegmentParams {
         Self {
             min_fragment_px: 400,
             max_hole_px: 300,
+            denoise_px: 3,
             table_sigma: 3.0,
             paper_sigma: 5.0,
             open_px: 1,
@@ -245,7 +250,7 @@ impl Segmenter {
 
     /// The fragments in `image` (BGR `CV_8UC3`).
     pub fn segment(&mut self, image: &Mat) -> Result<Vec<SegmentedFragment>, VisionError> {
-        let lab = LabImage::from_bgr(image)?;
+        let lab = denoised_lab(image, self.params.denoise_px)?;
         let evidence = match self.network.as_mut() {
             Some(network) => network_evidence(&lab, &network.foreground(image)?, &self.params)?,
             None => classical_evidence(&lab, &self.params)?,
@@ -266,6 +271,18 @@ impl Segmenter {
         }
         Ok(fragments)
     }
+}
+
+/// `image` in CIELAB after a median filter of aperture `aperture_px` (1: none), which takes the
+/// sensor's noise off the table while keeping the fragments' edges and the gaps of a few
+/// pixels between them.
+fn denoised_lab(image: &Mat, aperture_px: i32) -> Result<LabImage, VisionError> {
+    if aperture_px <= 1 {
+        return LabImage::from_bgr(image);
+    }
+    let mut filtered = Mat::default();
+    imgproc::median_blur(image, &mut filtered, aperture_px | 1)?;
+    LabImage::from_bgr(&filtered)
 }
 
 /// The median paper score over a fragment's mask.

@@ -1,9 +1,11 @@
 //! A model of the bare table's appearance, and how far each pixel is from it.
 //!
-//! Lightness varies smoothly over the table (lamps, vignetting), so it is fitted as a quadratic
-//! surface in x and y; the colour (CIELAB a, b) is taken as constant. The spread of each channel
-//! (a robust standard deviation: 1.4826 × median absolute deviation) measures the table's
-//! texture. A pixel's *paper score* is its distance from the table in units of that spread,
+//! Light varies smoothly over the table (lamps, vignetting), and with it the lightness and the
+//! colour (a dimmer brown table is a less saturated one in CIELAB), so each channel (L, a, b)
+//! is fitted as a quadratic surface in x and y. The fit is repeated without the samples that
+//! lie more than three spreads from it, so that paper or a stain among the samples (fragments
+//! across the classical method's border ring) does not bend it. The spread of each channel (a
+//! robust standard deviation: 1.4826 × median absolute deviation) measures the table's texture. A pixel's *paper score* is its distance from the table in units of that spread,
 //! with darkening counted only a quarter as much as brightening: a shadow is darker table of the
 //! same colour, while paper is lighter than the table or of another colour.
 
@@ -20,17 +22,21 @@ const MIN_SPREAD: f32 = 1.5;
 const SHADOW_DISCOUNT: f32 = 4.0;
 /// Table pixels are sampled on a grid with this step when fitting.
 const SAMPLE_STEP: usize = 3;
+/// How often the surfaces are fitted again without the samples that the last fit calls unlike
+/// the table.
+const REFITS: usize = 2;
+/// A sample further than this many spreads from a surface is left out of the next fit.
+const TYPICAL_SPREADS: f64 = 3.0;
 /// Fewest table samples needed for a fit.
 const MIN_SAMPLES: usize = 200;
 
 /// The fitted table appearance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableModel {
-    /// Lightness surface coefficients of 1, u, v, u², uv, v², with u = x / width and
-    /// v = y / height.
-    lightness: [f64; 6],
-    a: f32,
-    b: f32,
+    /// Per channel (L, a, b), the coefficients of the surface over 1, u, v, u², uv, v², with
+    /// u = x / width and v = y / height.
+    surfaces: [[f64; 6]; 3],
+    /// Per channel, the robust spread of the table around its surface.
     spread: [f32; 3],
 }
 
@@ -75,6 +81,17 @@ impl LabImage {
     }
 }
 
+/// One sampled table pixel: its monomials and its L, a, b.
+struct Sample {
+    at: SVector<f64, 6>,
+    pixel: [f64; 3],
+}
+
+/// A surface's value at a point given by its monomials.
+fn surface_value(coefficients: &[f64; 6], at: &SVector<f64, 6>) -> f64 {
+    coefficients.iter().zip(at.iter()).map(|(c, m)| c * m).sum()
+}
+
 fn monomials(x: usize, y: usize, width: usize, height: usize) -> SVector<f64, 6> {
     let u = x as f64 / width as f64;
     let v = y as f64 / height as f64;
@@ -95,33 +112,46 @@ fn median(values: &mut [f32]) -> f32 {
 }
 
 impl TableModel {
-    /// Fits the model to the pixels where `is_table(x, y)` holds (sampled on a grid).
-    /// Errors when too few table pixels are left to fit it.
+    /// Fits the model to the pixels where `is_table(x, y)` holds (sampled on a grid), then
+    /// again without the samples that the fit calls unlike the table (paper or stains among
+    /// them). Errors when too few table pixels are left to fit it.
     pub fn fit(lab: &LabImage, is_table: impl Fn(usize, usize) -> bool) -> Result<Self, VisionError> {
-        let mut normal = SMatrix::<f64, 6, 6>::zeros();
-        let mut rhs = SVector::<f64, 6>::zeros();
-        let (mut lightness, mut a, mut b) = (Vec::new(), Vec::new(), Vec::new());
+        let mut samples = Vec::new();
         for y in (0..lab.height).step_by(SAMPLE_STEP) {
             for x in (0..lab.width).step_by(SAMPLE_STEP) {
-                if !is_table(x, y) {
-                    continue;
+                if is_table(x, y) {
+                    samples.push(Sample {
+                        at: monomials(x, y, lab.width, lab.height),
+                        pixel: lab.pixel(x, y).map(f64::from),
+                    });
                 }
-                let [l, pa, pb] = lab.pixel(x, y);
-                let m = monomials(x, y, lab.width, lab.height);
-                normal += m * m.transpose();
-                rhs += m * f64::from(l);
-                lightness.push((x, y, f32::from(l)));
-                a.push(f32::from(pa));
-                b.push(f32::from(pb));
             }
         }
-        if lightness.len() < MIN_SAMPLES {
+        let mut model = Self::fit_samples(&samples)?;
+        for _ in 0..REFITS {
+            samples.retain(|sample| model.is_typical(sample));
+            model = Self::fit_samples(&samples)?;
+        }
+        Ok(model)
+    }
+
+    /// The least-squares surfaces through `samples` and the robust spread around them.
+    fn fit_samples(samples: &[Sample]) -> Result<Self, VisionError> {
+        if samples.len() < MIN_SAMPLES {
             return Err(VisionError::Segment {
                 problem: format!(
                     "too little bare table is visible to model it ({} sampled pixels, at least {MIN_SAMPLES} needed)",
-                    lightness.len()
+                    samples.len()
                 ),
             });
+        }
+        let mut normal = SMatrix::<f64, 6, 6>::zeros();
+        let mut rhs = SMatrix::<f64, 6, 3>::zeros();
+        for sample in samples {
+            normal += sample.at * sample.at.transpose();
+            for (channel, &value) in sample.pixel.iter().enumerate() {
+                rhs.column_mut(channel).axpy(value, &sample.at, 1.0);
+            }
         }
         let coefficients = normal
             .cholesky()
@@ -129,20 +159,23 @@ impl TableModel {
             .ok_or_else(|| VisionError::Segment {
                 problem: "the bare table pixels do not determine a lightness surface".into(),
             })?;
-        let surface = |x: usize, y: usize| coefficients.dot(&monomials(x, y, lab.width, lab.height)) as f32;
-        let mut residuals: Vec<f32> = lightness.iter().map(|&(x, y, l)| l - surface(x, y)).collect();
-        let a_centre = median(&mut a);
-        let b_centre = median(&mut b);
-        let spread = [
-            robust_spread(&mut residuals, 0.0),
-            robust_spread(&mut a, a_centre),
-            robust_spread(&mut b, b_centre),
-        ];
-        Ok(Self {
-            lightness: coefficients.into(),
-            a: a_centre,
-            b: b_centre,
-            spread,
+        let surfaces: [[f64; 6]; 3] = std::array::from_fn(|channel| coefficients.column(channel).into_owned().into());
+        let spread = std::array::from_fn(|channel| {
+            let mut residuals: Vec<f32> = samples
+                .iter()
+                .map(|sample| (sample.pixel[channel] - surface_value(&surfaces[channel], &sample.at)) as f32)
+                .collect();
+            robust_spread(&mut residuals, 0.0)
+        });
+        Ok(Self { surfaces, spread })
+    }
+
+    /// Whether `sample` lies within [`TYPICAL_SPREADS`] spreads of the surfaces in every
+    /// channel.
+    fn is_typical(&self, sample: &Sample) -> bool {
+        (0..3).all(|channel| {
+            let residual = sample.pixel[channel] - surface_value(&self.surfaces[channel], &sample.at);
+            residual.abs() <= TYPICAL_SPREADS * f64::from(self.spread[channel])
         })
     }
 
@@ -156,21 +189,23 @@ impl TableModel {
             opencv::core::Scalar::all(0.0),
         )?;
         let values = score.data_typed_mut::<f32>()?;
-        let [c0, c1, c2, c3, c4, c5] = self.lightness;
         let inverse_spread = self.spread.map(|s| 1.0 / s);
         for y in 0..lab.height {
-            // Along a row the surface is a quadratic in u with these coefficients.
+            // Along a row each channel's surface is a quadratic in u.
             let v = y as f64 / lab.height as f64;
-            let (k0, k1, k2) = (c0 + c2 * v + c5 * v * v, c1 + c4 * v, c3);
+            let along_row = self
+                .surfaces
+                .map(|[c0, c1, c2, c3, c4, c5]| (c0 + c2 * v + c5 * v * v, c1 + c4 * v, c3));
             let row = &lab.pixels[3 * y * lab.width..3 * (y + 1) * lab.width];
             let out = &mut values[y * lab.width..(y + 1) * lab.width];
             for (x, (pixel, value)) in row.chunks_exact(3).zip(out.iter_mut()).enumerate() {
                 let u = x as f64 / lab.width as f64;
-                let expected = (k0 + u * (k1 + u * k2)) as f32;
-                let dl = (f32::from(pixel[0]) - expected) * inverse_spread[0];
+                let [dl, da, db] = std::array::from_fn(|channel| {
+                    let (k0, k1, k2) = along_row[channel];
+                    let expected = (k0 + u * (k1 + u * k2)) as f32;
+                    (f32::from(pixel[channel]) - expected) * inverse_spread[channel]
+                });
                 let dl = if dl < 0.0 { dl / SHADOW_DISCOUNT } else { dl };
-                let da = (f32::from(pixel[1]) - self.a) * inverse_spread[1];
-                let db = (f32::from(pixel[2]) - self.b) * inverse_spread[2];
                 *value = (dl * dl + da * da + db * db).sqrt();
             }
         }
@@ -183,4 +218,84 @@ pub fn score_to_u8(score: &Mat, gain: f64) -> Result<Mat, VisionError> {
     let mut bytes = Mat::default();
     score.convert_to(&mut bytes, CV_8UC1, gain, 0.0)?;
     Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use opencv::core::{Scalar, Vec3b};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    const WIDTH: i32 = 480;
+    const HEIGHT: i32 = 320;
+    /// Where the white sheet lies: a corner, inside any border ring.
+    const SHEET: (i32, i32) = (90, 70);
+
+    /// A brown table lit from off-centre (gain 1.05 in the middle of the light down to about
+    /// 0.65 in the far corner) with sensor noise, and a white sheet in the top-left corner.
+    fn lit_table_with_a_sheet() -> Mat {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut image = Mat::new_rows_cols_with_default(HEIGHT, WIDTH, CV_8UC3, Scalar::all(0.0)).expect("image");
+        let (cx, cy) = (0.6 * f64::from(WIDTH), 0.55 * f64::from(HEIGHT));
+        let reach = f64::from(WIDTH).hypot(f64::from(HEIGHT));
+        for y in 0..HEIGHT {
+            for x in 0..WIDTH {
+                let base = if x < SHEET.0 && y < SHEET.1 {
+                    [225.0, 228.0, 230.0]
+                } else {
+                    [38.0, 62.0, 96.0]
+                };
+                let r = (f64::from(x) - cx).hypot(f64::from(y) - cy) / reach;
+                let gain = 1.05 - 1.2 * r * r;
+                let pixel =
+                    base.map(|value: f64| (value * gain + rng.gen_range(-3.0..3.0)).round().clamp(0.0, 255.0) as u8);
+                *image.at_2d_mut::<Vec3b>(y, x).expect("pixel") = Vec3b::from(pixel);
+            }
+        }
+        image
+    }
+
+    /// The score's values on the table and on the sheet.
+    fn table_and_sheet_scores(model: &TableModel, lab: &LabImage) -> (Vec<f32>, Vec<f32>) {
+        let score = model.paper_score(lab).expect("score");
+        let values = score.data_typed::<f32>().expect("f32");
+        let (mut table, mut sheet) = (Vec::new(), Vec::new());
+        for (i, &value) in values.iter().enumerate() {
+            let (x, y) = (i as i32 % WIDTH, i as i32 / WIDTH);
+            if x < SHEET.0 && y < SHEET.1 {
+                sheet.push(value);
+            } else {
+                table.push(value);
+            }
+        }
+        (table, sheet)
+    }
+
+    fn percentile(values: &mut [f32], fraction: f64) -> f32 {
+        let k = ((values.len() - 1) as f64 * fraction).round() as usize;
+        *values.select_nth_unstable_by(k, f32::total_cmp).1
+    }
+
+    #[test]
+    fn the_whole_lit_table_is_table_like_even_with_a_sheet_among_the_samples() {
+        let lab = LabImage::from_bgr(&lit_table_with_a_sheet()).expect("lab");
+        // Every pixel is offered as table, the sheet too (4 % of the samples), as when
+        // fragments lie across the classical method's border ring.
+        let model = TableModel::fit(&lab, |_, _| true).expect("fit");
+        let (mut table, mut sheet) = table_and_sheet_scores(&model, &lab);
+        let table_99 = percentile(&mut table, 0.99);
+        let sheet_1 = percentile(&mut sheet, 0.01);
+        assert!(table_99 < 3.0, "99 % of the table within {table_99} spreads");
+        assert!(sheet_1 > 20.0, "99 % of the sheet beyond {sheet_1} spreads");
+    }
+
+    #[test]
+    fn too_few_table_pixels_are_refused() {
+        let lab = LabImage::from_bgr(&lit_table_with_a_sheet()).expect("lab");
+        let message = TableModel::fit(&lab, |x, y| x < 6 && y < 6)
+            .expect_err("4 samples")
+            .to_string();
+        assert!(message.contains("too little bare table"), "{message}");
+    }
 }
