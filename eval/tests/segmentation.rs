@@ -3,7 +3,7 @@
 //! benchmark says, and the classical method and U²-NetP (through the real ONNX Runtime, with
 //! the model that `scripts/models/fetch.py` installs) find every fragment of a scene.
 
-use folio_eval::segmentation::score_scene;
+use folio_eval::segmentation::{score_scene, SceneScore};
 use folio_eval::table_scene::{render_scene, ScenePages, SceneParams, TableScene};
 use folio_vision::onnx::ModelStore;
 use folio_vision::segment::{SegmentMethod, Segmenter};
@@ -109,7 +109,9 @@ fn a_merged_prediction_is_paired_with_the_fragment_it_mostly_covers() {
     assert_eq!(score.ious[1], 0.0);
 }
 
-fn assert_finds_every_fragment(method: SegmentMethod, scene: &TableScene) {
+/// Asserts that `method` finds every fragment of `scene` and nothing else, with a mean IoU of
+/// at least 0.95, numbered 1, 2, …; returns the score.
+fn assert_finds_every_fragment(method: SegmentMethod, scene: &TableScene) -> SceneScore {
     let store = ModelStore::in_user_cache_dir();
     let mut segmenter = Segmenter::new(method, &store, 2).unwrap_or_else(|e| panic!("{}: {e}", method.name()));
     let predicted = segmenter.segment(&scene.image).expect("segment");
@@ -120,6 +122,7 @@ fn assert_finds_every_fragment(method: SegmentMethod, scene: &TableScene) {
     assert!(mean >= 0.95, "{}: mean IoU {mean}", method.name());
     let indices: Vec<usize> = predicted.iter().map(|f| f.index).collect();
     assert_eq!(indices, (1..=predicted.len()).collect::<Vec<_>>());
+    score
 }
 
 #[test]
@@ -143,4 +146,17 @@ fn fragments_up_to_the_edge_of_the_view_are_found_by_the_classical_method_and_th
     let scene = render_scene(&pages(&params), 2033, &params).expect("scene");
     assert_finds_every_fragment(SegmentMethod::Classical, &scene);
     assert_finds_every_fragment(SegmentMethod::U2NetPInt8, &scene);
+}
+
+#[test]
+fn a_dark_photograph_on_dark_felt_is_cut_out_whole() {
+    // Scene 2027: a small forest photograph, darker in places than the felt it lies on, about
+    // half of whose pixels score as table-like one by one.
+    let params = SceneParams::default();
+    let scene = render_scene(&pages(&params), 2027, &params).expect("scene");
+    for method in [SegmentMethod::Classical, SegmentMethod::U2NetPInt8] {
+        let score = assert_finds_every_fragment(method, &scene);
+        let worst = score.ious.iter().copied().fold(1.0, f64::min);
+        assert!(worst >= 0.85, "{}: the worst fragment's IoU is {worst}", method.name());
+    }
 }

@@ -56,12 +56,17 @@ pub fn fragments_of(
         let bbox = Rect::new(x0, y0, x1 - x0 + 1, y1 - y0 + 1);
         fragments.push(fragment_from_label(&labels, label as i32, bbox)?);
     }
+    sort_top_to_bottom(&mut fragments);
+    Ok(fragments)
+}
+
+/// Orders `fragments` top to bottom by centroid, left to right where level.
+pub(super) fn sort_top_to_bottom(fragments: &mut [SegmentedFragment]) {
     fragments.sort_by(|a, b| {
         a.centroid[1]
             .total_cmp(&b.centroid[1])
             .then(a.centroid[0].total_cmp(&b.centroid[0]))
     });
-    Ok(fragments)
 }
 
 /// A label map (`CV_32SC1`): [`TABLE`] on the table, 2, 3, … on the separate fragments.
@@ -191,8 +196,6 @@ fn fragment_from_label(labels: &Mat, label: i32, bbox: Rect) -> Result<Segmented
     let label_px = labels.data_typed::<i32>()?;
     let width = labels.cols() as usize;
     let mut mask = Mat::new_rows_cols_with_default(bbox.height, bbox.width, CV_8UC1, Scalar::all(0.0))?;
-    let mut area = 0u64;
-    let (mut sum_x, mut sum_y) = (0.0f64, 0.0f64);
     {
         let mask_px = mask.data_bytes_mut()?;
         let (x0, y0, w) = (bbox.x as usize, bbox.y as usize, bbox.width as usize);
@@ -201,12 +204,23 @@ fn fragment_from_label(labels: &Mat, label: i32, bbox: Rect) -> Result<Segmented
             for (x, &value) in row.iter().enumerate() {
                 if value == label {
                     mask_px[y * w + x] = 255;
-                    area += 1;
-                    sum_x += x as f64;
-                    sum_y += y as f64;
                 }
             }
         }
+    }
+    fragment_from_mask(mask, bbox)
+}
+
+/// The fragment whose mask is `mask` (`CV_8UC1`, 255 on the fragment), which covers `bbox` of
+/// the image: its area, centroid and contours.
+pub(super) fn fragment_from_mask(mask: Mat, bbox: Rect) -> Result<SegmentedFragment, VisionError> {
+    let mut area = 0u64;
+    let (mut sum_x, mut sum_y) = (0.0f64, 0.0f64);
+    let w = bbox.width as usize;
+    for (i, _) in mask.data_bytes()?.iter().enumerate().filter(|(_, &value)| value != 0) {
+        area += 1;
+        sum_x += (i % w) as f64;
+        sum_y += (i / w) as f64;
     }
     let mut contours = Vector::<Vector<Point>>::new();
     let mut hierarchy = Mat::default();

@@ -11,7 +11,11 @@
 //!    decided again by the fragment's own threshold ([`refine`]), and small holes are filled;
 //! 4. touching fragments are split ([`split`]) and each piece becomes a [`SegmentedFragment`]
 //!    ([`instances`]); pieces whose median score is too close to the table's (wood grain) are
-//!    dropped.
+//!    dropped, and faint ones (a dark photograph on dark felt) are cut out again from the
+//!    score smoothed around them ([`faint`]).
+//!
+//! The frame is median-filtered (3 px) first: the sensor's noise would otherwise make about one
+//! bare-table pixel in ten look unlike the table.
 //!
 //! The methods:
 //! - `u2netp-int8`, `u2netp` and `u2net`: REMBG's salient-object networks through ONNX
@@ -25,6 +29,7 @@
 //!   fitted there, then again to everything that Otsu's threshold of the first score calls
 //!   table.
 
+pub mod faint;
 pub mod instances;
 pub mod refine;
 pub mod split;
@@ -114,8 +119,12 @@ pub struct SegmentParams {
     /// A pixel within this many table spreads of the table model is table-like (default 3).
     pub table_sigma: f32,
     /// A piece whose median paper score is below this many table spreads is table texture
-    /// (wood grain, a stain on the felt), not a fragment (default 5).
+    /// (wood grain, a stain on the felt), not a fragment (default 3.5; the faintest fragments
+    /// of the benchmark score 4).
     pub paper_sigma: f32,
+    /// A fragment whose median paper score is below this many table spreads is faint, and is
+    /// cut out again from the score smoothed around it ([`faint`]; default 6).
+    pub faint_sigma: f32,
     /// Radius of the opening that takes thin specks of table texture off the fragments' edges
     /// (default 1 px).
     pub open_px: i32,
@@ -151,7 +160,8 @@ impl Default for SegmentParams {
             max_hole_px: 300,
             denoise_px: 3,
             table_sigma: 3.0,
-            paper_sigma: 5.0,
+            paper_sigma: 3.5,
+            faint_sigma: 6.0,
             open_px: 1,
             band_px: 2,
             shadow_margin_px: 16,
@@ -260,12 +270,22 @@ impl Segmenter {
         let paper = refine_boundary(&paper, &evidence.score, self.params.band_px)?;
         let paper = fill_small_holes(&paper, self.params.max_hole_px)?;
         let least_median = sigma_to_score(self.params.paper_sigma);
+        let faint_median = sigma_to_score(self.params.faint_sigma);
         let mut fragments = Vec::new();
+        let mut faint = Vec::new();
         for fragment in instances::fragments_of(image, &paper, self.params.split, self.params.min_fragment_px)? {
-            if median_score(&fragment, &evidence.score)? >= least_median {
+            let median = median_score(&fragment, &evidence.score)?;
+            if median >= least_median {
+                if median < faint_median {
+                    faint.push(fragments.len());
+                }
                 fragments.push(fragment);
             }
         }
+        for k in faint {
+            fragments[k] = faint::regrow(&fragments, k, &evidence.score, SCORE_GAIN)?;
+        }
+        instances::sort_top_to_bottom(&mut fragments);
         for (k, fragment) in fragments.iter_mut().enumerate() {
             fragment.index = k + 1;
         }
