@@ -21,12 +21,15 @@ const MIN_SPREAD: f32 = 1.5;
 /// How much less a darkening counts than a brightening of the same size.
 const SHADOW_DISCOUNT: f32 = 4.0;
 /// Table pixels are sampled on a grid with this step when fitting.
-const SAMPLE_STEP: usize = 3;
+const SAMPLE_STEP: usize = 4;
 /// How often the surfaces are fitted again without the samples that the last fit calls unlike
 /// the table.
 const REFITS: usize = 2;
 /// A sample further than this many spreads from a surface is left out of the next fit.
 const TYPICAL_SPREADS: f64 = 3.0;
+/// The spread is measured on every this many fitted samples (a median needs fewer samples than
+/// a surface fit to settle, and sorting them all is most of a fit's time).
+const SPREAD_STRIDE: usize = 4;
 /// Fewest table samples needed for a fit.
 const MIN_SAMPLES: usize = 200;
 
@@ -163,6 +166,7 @@ impl TableModel {
         let spread = std::array::from_fn(|channel| {
             let mut residuals: Vec<f32> = samples
                 .iter()
+                .step_by(SPREAD_STRIDE)
                 .map(|sample| (sample.pixel[channel] - surface_value(&surfaces[channel], &sample.at)) as f32)
                 .collect();
             robust_spread(&mut residuals, 0.0)
