@@ -113,7 +113,7 @@ pub struct SegmentParams {
     /// Holes in a fragment's mask up to this many pixels are filled (default 300).
     pub max_hole_px: i32,
     /// Aperture of the median filter that takes the sensor's noise off the image before the
-    /// table is modelled (default 3 px; 1 turns it off). Without it about one bare-felt pixel
+    /// table is modelled (default 3 px, made odd; 1 turns it off). Without it about one bare-felt pixel
     /// in ten scores as unlike the table.
     pub denoise_px: i32,
     /// A pixel within this many table spreads of the table model is table-like (default 3).
@@ -293,11 +293,11 @@ impl Segmenter {
     }
 }
 
-/// `image` in CIELAB after a median filter of aperture `aperture_px` (1: none), which takes the
-/// sensor's noise off the table while keeping the fragments' edges and the gaps of a few
-/// pixels between them.
+/// `image` (BGR `CV_8UC3`, else the conversion's error) in CIELAB after a median filter of
+/// aperture `aperture_px` (1: none), which takes the sensor's noise off the table while
+/// keeping the fragments' edges and the gaps of a few pixels between them.
 fn denoised_lab(image: &Mat, aperture_px: i32) -> Result<LabImage, VisionError> {
-    if aperture_px <= 1 {
+    if aperture_px <= 1 || image.typ() != core::CV_8UC3 {
         return LabImage::from_bgr(image);
     }
     let mut filtered = Mat::default();

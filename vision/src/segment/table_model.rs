@@ -20,8 +20,9 @@ use opencv::prelude::*;
 const MIN_SPREAD: f32 = 1.5;
 /// How much less a darkening counts than a brightening of the same size.
 const SHADOW_DISCOUNT: f32 = 4.0;
-/// Table pixels are sampled on a grid with this step when fitting.
-const SAMPLE_STEP: usize = 4;
+/// Table pixels are sampled on a grid of about this many points when fitting (every 4th pixel
+/// of a 1080p frame, every pixel of a small image).
+const SAMPLE_GRID_POINTS: usize = 120_000;
 /// How often the surfaces are fitted again without the samples that the last fit calls unlike
 /// the table.
 const REFITS: usize = 2;
@@ -119,9 +120,13 @@ impl TableModel {
     /// again without the samples that the fit calls unlike the table (paper or stains among
     /// them). Errors when too few table pixels are left to fit it.
     pub fn fit(lab: &LabImage, is_table: impl Fn(usize, usize) -> bool) -> Result<Self, VisionError> {
+        let step = ((lab.width * lab.height) as f64 / SAMPLE_GRID_POINTS as f64)
+            .sqrt()
+            .floor()
+            .max(1.0) as usize;
         let mut samples = Vec::new();
-        for y in (0..lab.height).step_by(SAMPLE_STEP) {
-            for x in (0..lab.width).step_by(SAMPLE_STEP) {
+        for y in (0..lab.height).step_by(step) {
+            for x in (0..lab.width).step_by(step) {
                 if is_table(x, y) {
                     samples.push(Sample {
                         at: monomials(x, y, lab.width, lab.height),
