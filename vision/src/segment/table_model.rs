@@ -5,9 +5,10 @@
 //! is fitted as a quadratic surface in x and y. The fit is repeated without the samples that
 //! lie more than three spreads from it, so that paper or a stain among the samples (fragments
 //! across the classical method's border ring) does not bend it. The spread of each channel (a
-//! robust standard deviation: 1.4826 × median absolute deviation) measures the table's texture. A pixel's *paper score* is its distance from the table in units of that spread,
-//! with darkening counted only a quarter as much as brightening: a shadow is darker table of the
-//! same colour, while paper is lighter than the table or of another colour.
+//! robust standard deviation: 1.4826 × median absolute deviation) measures the table's
+//! texture. A pixel's *paper score* is its distance from the table in units of that spread,
+//! with darkening counted only a quarter as much as brightening: a shadow is darker table of
+//! the same colour, while paper is lighter than the table or of another colour.
 
 use crate::VisionError;
 use nalgebra::{SMatrix, SVector};
@@ -102,11 +103,13 @@ fn monomials(x: usize, y: usize, width: usize, height: usize) -> SVector<f64, 6>
     SVector::<f64, 6>::from([1.0, u, v, u * u, u * v, v * v])
 }
 
-fn robust_spread(values: &mut [f32], centre: f32) -> f32 {
-    for value in values.iter_mut() {
-        *value = (*value - centre).abs();
+/// The robust spread of `residuals` around zero (1.4826 × their median absolute value), at
+/// least [`MIN_SPREAD`]; reorders and overwrites them.
+fn robust_spread(residuals: &mut [f32]) -> f32 {
+    for value in residuals.iter_mut() {
+        *value = value.abs();
     }
-    (1.4826 * median(values)).max(MIN_SPREAD)
+    (1.4826 * median(residuals)).max(MIN_SPREAD)
 }
 
 fn median(values: &mut [f32]) -> f32 {
@@ -165,7 +168,7 @@ impl TableModel {
             .cholesky()
             .map(|c| c.solve(&rhs))
             .ok_or_else(|| VisionError::Segment {
-                problem: "the bare table pixels do not determine a lightness surface".into(),
+                problem: "the bare table pixels do not determine a surface over the table".into(),
             })?;
         let surfaces: [[f64; 6]; 3] = std::array::from_fn(|channel| coefficients.column(channel).into_owned().into());
         let spread = std::array::from_fn(|channel| {
@@ -174,7 +177,7 @@ impl TableModel {
                 .step_by(SPREAD_STRIDE)
                 .map(|sample| (sample.pixel[channel] - surface_value(&surfaces[channel], &sample.at)) as f32)
                 .collect();
-            robust_spread(&mut residuals, 0.0)
+            robust_spread(&mut residuals)
         });
         Ok(Self { surfaces, spread })
     }
