@@ -10,7 +10,7 @@
 use super::instances::fragment_from_mask;
 use super::refine::fill_small_holes;
 use super::SegmentedFragment;
-use crate::morphology::grow_square;
+use crate::morphology::{grow_square, parts_touching};
 use crate::VisionError;
 use opencv::core::{self, Mat, Point, Rect, Scalar, Size, CV_32FC1, CV_8UC1};
 use opencv::imgproc;
@@ -51,7 +51,7 @@ pub fn regrow(
             *pixel = 255;
         }
     }
-    let paper = fill_small_holes(&touching(&paper, &own)?, i32::MAX)?;
+    let paper = fill_small_holes(&parts_touching(&paper, &own, 8)?, i32::MAX)?;
     let area = core::count_non_zero(&paper)?;
     if u64::try_from(area).unwrap_or(0) <= fragment.area_px {
         return Ok(fragment.clone());
@@ -84,26 +84,6 @@ fn smoothed_spreads(score: &Mat, others: &Mat, score_gain: f64) -> Result<Mat, V
     let mut smoothed = Mat::default();
     core::divide2_def(&sum, &total, &mut smoothed)?;
     Ok(smoothed)
-}
-
-/// The parts of `paper` that overlap `own` (both `CV_8UC1` over the same window).
-fn touching(paper: &Mat, own: &Mat) -> Result<Mat, VisionError> {
-    let mut labels = Mat::default();
-    let count = imgproc::connected_components(paper, &mut labels, 8, core::CV_32S)?;
-    let label_px = labels.data_typed::<i32>()?;
-    let mut keep = vec![false; count.max(1) as usize];
-    for (&label, &mine) in label_px.iter().zip(own.data_bytes()?) {
-        if mine != 0 && label > 0 {
-            keep[label as usize] = true;
-        }
-    }
-    let mut kept = Mat::new_rows_cols_with_default(paper.rows(), paper.cols(), CV_8UC1, Scalar::all(0.0))?;
-    for (pixel, &label) in kept.data_bytes_mut()?.iter_mut().zip(label_px) {
-        if keep[label as usize] {
-            *pixel = 255;
-        }
-    }
-    Ok(kept)
 }
 
 /// `fragment`'s mask placed in `window`.

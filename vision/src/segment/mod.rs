@@ -36,7 +36,7 @@ pub mod split;
 pub mod table_model;
 pub mod u2net;
 
-use crate::morphology::{grow_square, morph};
+use crate::morphology::{grow_square, morph, parts_touching};
 use crate::onnx::ModelStore;
 use crate::VisionError;
 use opencv::core::{self, Mat, Rect, Scalar, Vector, CV_8UC1};
@@ -346,16 +346,10 @@ fn paper_off_the_table(score: &Mat, threshold: u8, sure_table: &Mat) -> Result<M
     let score_px = score.data_bytes()?;
     let (width, height) = (score.cols() as usize, score.rows() as usize);
     let table_like = mask_where(width, height, |i| score_px[i] <= threshold)?;
-    let mut labels = Mat::default();
-    let count = imgproc::connected_components(&table_like, &mut labels, 4, core::CV_32S)?;
-    let label_px = labels.data_typed::<i32>()?;
-    let mut is_table = vec![false; count.max(1) as usize];
-    for (&label, &sure) in label_px.iter().zip(sure_table.data_bytes()?) {
-        if sure != 0 && label > 0 {
-            is_table[label as usize] = true;
-        }
-    }
-    mask_where(width, height, |i| !is_table[label_px[i] as usize])
+    let table = parts_touching(&table_like, sure_table, 4)?;
+    let mut paper = Mat::default();
+    core::bitwise_not_def(&table, &mut paper)?;
+    Ok(paper)
 }
 
 /// A mask from a predicate on pixel indices.
