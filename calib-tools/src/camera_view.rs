@@ -28,22 +28,9 @@ pub struct CameraView {
 impl CameraView {
     /// Prepares the distortion maps of `camera`.
     pub fn new(camera: CameraIntrinsics) -> Result<Self> {
-        camera.validate().map_err(|e| CalibError::Invalid(e.to_string()))?;
-        let (w, h) = (camera.width as i32, camera.height as i32);
-        let mut map_x = Mat::new_rows_cols_with_default(h, w, core::CV_32FC1, Scalar::all(0.0))?;
-        let mut map_y = map_x.try_clone()?;
-        for y in 0..h {
-            for x in 0..w {
-                let ideal = camera
-                    .undistort_pixel(Point2::new(f64::from(x), f64::from(y)))
-                    .map_err(|e| CalibError::Invalid(e.to_string()))?;
-                *map_x.at_2d_mut::<f32>(y, x)? = (camera.fx * ideal.x + camera.cx) as f32;
-                *map_y.at_2d_mut::<f32>(y, x)? = (camera.fy * ideal.y + camera.cy) as f32;
-            }
-        }
         Ok(Self {
+            map: distortion_maps(&camera)?,
             camera,
-            map: (map_x, map_y),
         })
     }
 
@@ -106,6 +93,25 @@ impl CameraView {
             .ok_or_else(|| CalibError::Invalid("the board rendering is degenerate".into()))?;
         self.view(board_image, &(camera_from_board * board_from_render), seed)
     }
+}
+
+/// For each pixel of `camera`'s image, the undistorted pixel it sees: the x and y maps with
+/// which `remap` turns an ideal pinhole image into the image the lens makes.
+pub fn distortion_maps(camera: &CameraIntrinsics) -> Result<(Mat, Mat)> {
+    camera.validate().map_err(|e| CalibError::Invalid(e.to_string()))?;
+    let (w, h) = (camera.width as i32, camera.height as i32);
+    let mut map_x = Mat::new_rows_cols_with_default(h, w, core::CV_32FC1, Scalar::all(0.0))?;
+    let mut map_y = map_x.try_clone()?;
+    for y in 0..h {
+        for x in 0..w {
+            let ideal = camera
+                .undistort_pixel(Point2::new(f64::from(x), f64::from(y)))
+                .map_err(|e| CalibError::Invalid(e.to_string()))?;
+            *map_x.at_2d_mut::<f32>(y, x)? = (camera.fx * ideal.x + camera.cx) as f32;
+            *map_y.at_2d_mut::<f32>(y, x)? = (camera.fy * ideal.y + camera.cy) as f32;
+        }
+    }
+    Ok((map_x, map_y))
 }
 
 /// Uniform noise of ±[`NOISE_GRAY_LEVELS`] gray levels.

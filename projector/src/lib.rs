@@ -9,10 +9,14 @@
 //! | `text` | glyphon text in the bundled DejaVu Sans, shaped lines kept between frames |
 //! | `window` | the fullscreen borderless window on a chosen monitor, redrawn on change and blink |
 //! | `server` | the overlay socket: one console at a time, every message checked |
+//! | `showing` | the idle screen, and how a message changes the scene |
+//! | `headless_server` | the socket served without a window, each frame written to a PNG (the virtual workcell's projector) |
 
 pub mod damage;
+pub mod headless_server;
 pub mod mesh;
 pub mod render;
 pub mod server;
+pub mod showing;
 pub mod text;
 pub mod window;

@@ -5,6 +5,7 @@ use anyhow::Context;
 use clap::Parser;
 use folio_core::bounded_read::read_at_most;
 use folio_core::overlay::{Scene, MAX_MESSAGE_BYTES};
+use folio_projector::headless_server::serve_to_file;
 use folio_projector::render::Headless;
 use folio_projector::server::{self, Timeouts};
 use folio_projector::window::run_fullscreen;
@@ -16,14 +17,15 @@ use std::time::Duration;
 #[derive(Parser)]
 #[command(name = "folio-projector", version, about)]
 struct Cli {
-    /// Render the scene to an image instead of a window.
-    #[arg(long, requires_all = ["out", "scene"])]
+    /// Render to an image instead of a window: the --scene once, or (with --socket) every
+    /// scene a console sends, each frame replacing the --out file before the console's reply.
+    #[arg(long, requires = "out")]
     headless: bool,
     /// A scene file (JSON, the overlay protocol's scene) to show; required with --headless.
     #[arg(long, required_unless_present = "socket")]
     scene: Option<PathBuf>,
     /// The overlay socket to listen on (created with mode 0600) for the console's scenes.
-    #[arg(long, conflicts_with = "headless")]
+    #[arg(long)]
     socket: Option<PathBuf>,
     /// Where to write the PNG (with --headless).
     #[arg(long, requires = "headless")]
@@ -70,19 +72,31 @@ fn seconds(value: f64, flag: &str) -> anyhow::Result<Duration> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let scene = cli.scene.as_deref().map(read_scene).transpose()?;
-    let (Some(out), Some(scene)) = (cli.out, &scene) else {
-        let timeouts = Timeouts {
+    let timeouts = || -> anyhow::Result<Timeouts> {
+        Ok(Timeouts {
             message: seconds(cli.message_timeout_s, "--message-timeout-s")?,
             idle: seconds(cli.idle_timeout_s, "--idle-timeout-s")?,
+        })
+    };
+    let Some(out) = cli.out.clone() else {
+        let socket = match cli.socket.as_deref() {
+            Some(path) => Some((server::listen(path)?, timeouts()?)),
+            None => None,
         };
-        let socket = cli.socket.as_deref().map(server::listen).transpose()?;
-        return run_fullscreen(scene, cli.monitor, socket.map(|listener| (listener, timeouts)));
+        return run_fullscreen(scene, cli.monitor, socket);
     };
     anyhow::ensure!(
         (16..=8192).contains(&cli.width) && (16..=8192).contains(&cli.height),
         "--width and --height must be 16 to 8192 pixels"
     );
     let mut renderer = Headless::new(cli.width, cli.height)?;
+    if let Some(socket) = cli.socket.as_deref() {
+        let listener = server::listen(socket)?;
+        return serve_to_file(listener, timeouts()?, renderer, scene, out);
+    }
+    let Some(scene) = &scene else {
+        anyhow::bail!("--headless needs --scene or --socket");
+    };
     let frame = renderer.render(scene)?;
     frame.save_png(&out)?;
     tracing::info!("wrote {} ({}x{})", out.display(), cli.width, cli.height);

@@ -4,7 +4,8 @@
 
 use crate::render::{Gpu, RenderError, SceneRenderer};
 use crate::server::{self, ServerEvent, Timeouts};
-use folio_core::overlay::{Emphasis, Frame, Item, Message, Reply, Scene, Shape, Style};
+use crate::showing::{apply_message, idle_scene};
+use folio_core::overlay::{Emphasis, Message, Reply, Scene};
 use std::os::unix::net::UnixListener;
 use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
@@ -62,27 +63,6 @@ struct Projector {
     /// Replies to send once the next frame is on screen.
     waiting: Vec<mpsc::Sender<Reply>>,
     failure: Option<anyhow::Error>,
-}
-
-/// What the projector shows with no console: a dim line of text in the middle of the table.
-fn idle_scene() -> Scene {
-    Scene {
-        items: vec![Item {
-            id: "idle".into(),
-            shape: Shape::Text {
-                at: [40.0, 40.0],
-                text: "Folio projector: waiting for the console".into(),
-                size_px: 28.0,
-            },
-            frame: Frame::Projector,
-            style: Style {
-                color: [90, 90, 90, 255],
-                ..Style::default()
-            },
-            emphasis: Default::default(),
-        }],
-        ..Scene::default()
-    }
 }
 
 impl Projector {
@@ -199,18 +179,7 @@ impl Surface {
 impl Projector {
     /// Applies a console's message; the reply waits for the frame that shows it.
     fn receive(&mut self, message: Message, reply: mpsc::Sender<Reply>) {
-        let outcome = match message {
-            Message::Scene(scene) => {
-                self.scene = scene;
-                Ok(())
-            }
-            Message::Update(update) => self.scene.apply(update),
-            Message::Idle => {
-                self.scene = idle_scene();
-                Ok(())
-            }
-            Message::Hello { .. } => Ok(()),
-        };
+        let outcome = apply_message(&mut self.scene, message);
         match outcome {
             Ok(()) => {
                 self.waiting.push(reply);

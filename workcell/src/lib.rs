@@ -1,0 +1,15 @@
+//! Folio's virtual workcell: a table with its ChArUco mat, a page torn into fragments lying
+//! on it, a camera and a projector over it, and the simulated UR3 that moves the fragments,
+//! all with known truth. The demo and the end-to-end tests run the real pipeline against it.
+//!
+//! | module | job |
+//! |---|---|
+//! | `layout` | the cell's true geometry: mat, areas, camera, projector, robot, target |
+//! | `page` | one page torn into pieces that tile it |
+//! | `table_mat` | the table, mat and felt as a picture; the robot's calibration target |
+//! | `camera` | the simulated camera: layers, shadows, light, distortion, noise |
+
+pub mod camera;
+pub mod layout;
+pub mod page;
+pub mod table_mat;
