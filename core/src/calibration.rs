@@ -52,6 +52,9 @@ pub struct CameraCalibration {
 pub struct ProjectorCalibration {
     /// 3×3 row-major, `projector_px ~ H · camera_px`.
     pub projector_h_camera: [[f64; 3]; 3],
+    /// Which camera pixels the homography takes (files without the key: raw ones).
+    #[serde(default)]
+    pub camera_pixels: CameraPixels,
     /// Projector resolution the pattern was drawn at.
     pub projector_size: [u32; 2],
     /// RMS transfer error of the inlier correspondences, in projector pixels.
@@ -62,6 +65,18 @@ pub struct ProjectorCalibration {
     pub inliers: usize,
     /// Where it came from.
     pub provenance: Provenance,
+}
+
+/// The camera pixels a projector homography takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraPixels {
+    /// As the camera gives them: exact only for a lens without distortion.
+    #[default]
+    Raw,
+    /// Undistorted with the camera part's intrinsics (pinhole pixels `K · ray`), which a
+    /// homography maps exactly to the projector for a flat table.
+    Undistorted,
 }
 
 /// The eye-to-hand result (`T^C_R` of DESIGN.md): where the camera is in the robot base frame.
@@ -162,6 +177,9 @@ pub enum PixelLookupError {
     /// The pixel's ray does not meet the table.
     #[error(transparent)]
     Plane(#[from] PlaneError),
+    /// The pixel cannot be undistorted.
+    #[error(transparent)]
+    Camera(crate::camera::CameraError),
 }
 
 impl Default for CalibrationFile {
@@ -242,6 +260,31 @@ impl CalibrationFile {
             .as_ref()
             .ok_or(PixelLookupError::Missing("table", "plane fit"))?;
         Ok(table.cam_plane.point_at_pixel(&camera.intrinsics, pixel)?)
+    }
+
+    /// The projector pixel that lights what camera pixel `pixel` sees (through the camera
+    /// part's intrinsics first when the homography takes undistorted pixels).
+    pub fn projector_pixel(&self, pixel: Point2<f64>) -> Result<Point2<f64>, PixelLookupError> {
+        let projector = self
+            .projector
+            .as_ref()
+            .ok_or(PixelLookupError::Missing("projector", "homography"))?;
+        let camera_pixel = match projector.camera_pixels {
+            CameraPixels::Raw => pixel,
+            CameraPixels::Undistorted => {
+                let camera = self
+                    .camera
+                    .as_ref()
+                    .ok_or(PixelLookupError::Missing("camera", "intrinsics"))?;
+                camera
+                    .intrinsics
+                    .pinhole_pixel(pixel)
+                    .map_err(PixelLookupError::Camera)?
+            }
+        };
+        let h = nalgebra::Matrix3::from_fn(|r, c| projector.projector_h_camera[r][c]);
+        let p = h * nalgebra::Vector3::new(camera_pixel.x, camera_pixel.y, 1.0);
+        Ok(Point2::new(p.x / p.z, p.y / p.z))
     }
 
     /// The robot path's lookup: the point on the table, in the robot base frame, that a camera
@@ -374,6 +417,7 @@ mod tests {
             }),
             projector: Some(ProjectorCalibration {
                 projector_h_camera: [[1.1, 0.01, 3.0], [0.0, 1.05, -2.0], [0.0, 0.0, 1.0]],
+                camera_pixels: CameraPixels::Raw,
                 projector_size: [1920, 1080],
                 rms_px: 0.4,
                 correspondences: 40,

@@ -160,6 +160,15 @@ impl CameraIntrinsics {
         Err(CameraError::NotUndistortable { x: pixel.x, y: pixel.y })
     }
 
+    /// Where the pixel would be without the distortion: `K` applied to the undistorted point.
+    pub fn pinhole_pixel(&self, pixel: Point2<f64>) -> Result<Point2<f64>, CameraError> {
+        let normalised = self.undistort_pixel(pixel)?;
+        Ok(Point2::new(
+            self.fx * normalised.x + self.cx,
+            self.fy * normalised.y + self.cy,
+        ))
+    }
+
     /// The unit direction, in the camera frame, of the ray through a pixel.
     pub fn ray_through_pixel(&self, pixel: Point2<f64>) -> Result<Vector3<f64>, CameraError> {
         let normalised = self.undistort_pixel(pixel)?;

@@ -49,8 +49,9 @@ pub struct Layer<'a> {
 pub struct Lighting<'a> {
     /// The lamps, as a share of full light (1: the working light).
     pub ambient: f64,
-    /// The projector's frame (RGBA, the projector's resolution), or `None` when it is off.
-    pub projector_rgba: Option<&'a Mat>,
+    /// The projector's frame (BGRA as OpenCV reads it, the projector's resolution), or
+    /// `None` when it is off.
+    pub projector_bgra: Option<&'a Mat>,
     /// The projector's full white, as a share of the working light.
     pub projector_gain: f64,
 }
@@ -144,21 +145,25 @@ impl SimCamera {
             &core::Vector::<Mat>::from_iter([ambient.clone(), ambient.clone(), ambient]),
             &mut light,
         )?;
-        let Some(frame) = lighting.projector_rgba else {
+        let Some(frame) = lighting.projector_bgra else {
             return Ok(light);
         };
         let mut bgr = Mat::default();
-        imgproc::cvt_color(frame, &mut bgr, imgproc::COLOR_RGBA2BGR, 0)?;
-        let mut cast = Mat::default();
+        imgproc::cvt_color(frame, &mut bgr, imgproc::COLOR_BGRA2BGR, 0)?;
+        // Supersampled like the layers: a sharp pattern edge sampled once per pixel would
+        // alias, and the corners found in it would move.
+        let mut fine = Mat::default();
         imgproc::warp_perspective(
             &bgr,
-            &mut cast,
-            &to_mat(&self.ideal_h_projector)?,
-            self.size,
+            &mut fine,
+            &to_mat(&(fine_from_ideal() * self.ideal_h_projector))?,
+            Size::new(self.size.width * 2, self.size.height * 2),
             imgproc::INTER_LINEAR,
             core::BORDER_CONSTANT,
             Scalar::all(0.0),
         )?;
+        let mut cast = Mat::default();
+        imgproc::resize(&fine, &mut cast, self.size, 0.0, 0.0, imgproc::INTER_AREA)?;
         let mut cast_light = Mat::default();
         cast.convert_to(&mut cast_light, CV_32FC3, lighting.projector_gain / 255.0, 0.0)?;
         let mut total = Mat::default();

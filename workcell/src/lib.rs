@@ -8,8 +8,19 @@
 //! | `page` | one page torn into pieces that tile it |
 //! | `table_mat` | the table, mat and felt as a picture; the robot's calibration target |
 //! | `camera` | the simulated camera: layers, shadows, light, distortion, noise |
+//! | `scatter` | the pieces laid apart in the detection area |
+//! | `projector_link` | the real folio-projector run headless, its frames read back |
+//! | `calibrate` | the cell calibrated from images through the library routines, checked against the truth |
+//! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
 
+pub mod calibrate;
 pub mod camera;
+mod error;
 pub mod layout;
 pub mod page;
+pub mod projector_link;
+pub mod scatter;
 pub mod table_mat;
+pub mod world;
+
+pub use error::WorkcellError;

@@ -7,6 +7,7 @@ use folio_calib::parts::projector::{homography_rows, projector_part, solve_proje
 use folio_calib::parts::update_calibration_file;
 use folio_calib::pattern::PointPairs;
 use folio_calib::provenance::provenance_now;
+use folio_core::calibration::CameraPixels;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -79,7 +80,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
     )?;
     if let (Some(path), Some(projector_size)) = (&args.calibration, args.projector_size) {
-        let part = projector_part(&estimate, projector_size, provenance_now(&[&args.input]))?;
+        let part = projector_part(
+            &estimate,
+            projector_size,
+            CameraPixels::Raw,
+            provenance_now(&[&args.input]),
+        )?;
         update_calibration_file(path, |file| file.projector = Some(part))?;
     }
     Ok(())

@@ -4,7 +4,8 @@
 use crate::homography::{estimate_homography, HomographyEstimate, HomographyParams};
 use crate::pattern::PointPairs;
 use crate::{CalibError, Result};
-use folio_core::calibration::{ProjectorCalibration, Provenance};
+use folio_core::calibration::{CameraPixels, ProjectorCalibration, Provenance};
+use folio_core::CameraIntrinsics;
 use nalgebra::Point2;
 
 /// The robust estimate of `projector_px ~ H · camera_px` from `pairs` (camera pixels in
@@ -14,11 +15,31 @@ pub fn solve_projector(pairs: &PointPairs, params: &HomographyParams) -> Result<
     estimate_homography(&to_points(&pairs.src), &to_points(&pairs.dst), params)
 }
 
+/// `pairs` with their camera side undistorted by `intrinsics` (pinhole pixels), for a
+/// homography that [`CameraPixels::Undistorted`] marks.
+pub fn undistorted_pairs(pairs: &PointPairs, intrinsics: &CameraIntrinsics) -> Result<PointPairs> {
+    let src = pairs
+        .src
+        .iter()
+        .map(|&[x, y]| {
+            let p = intrinsics
+                .pinhole_pixel(Point2::new(x, y))
+                .map_err(|e| CalibError::Invalid(e.to_string()))?;
+            Ok([p.x, p.y])
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(PointPairs {
+        src,
+        dst: pairs.dst.clone(),
+    })
+}
+
 /// The calibration file's projector part of `estimate`, for a projector of `projector_size`
-/// pixels.
+/// pixels, its camera side in `camera_pixels`.
 pub fn projector_part(
     estimate: &HomographyEstimate,
     projector_size: [u32; 2],
+    camera_pixels: CameraPixels,
     provenance: Provenance,
 ) -> Result<ProjectorCalibration> {
     if projector_size.contains(&0) {
@@ -29,6 +50,7 @@ pub fn projector_part(
     }
     Ok(ProjectorCalibration {
         projector_h_camera: homography_rows(estimate),
+        camera_pixels,
         projector_size,
         rms_px: estimate.rms_px,
         correspondences: estimate.inliers.len(),

@@ -1,0 +1,342 @@
+//! The cell calibrated from its camera's images only, through the library routines a real
+//! cell uses (`folio_calib::parts`), and each result measured against the world's truth.
+//!
+//! 1. The robot carries the ChArUco target through [`VIEWS`] poses around its base; each
+//!    frame gives the intrinsics (all views) and a hand-eye sample (its RTDE pose).
+//! 2. With the target taken off, a frame of the mat gives the table plane and frame.
+//! 3. The projector shows its pattern in a dimmed room; the camera's corners, undistorted
+//!    with the intrinsics just found, give the camera → projector homography.
+
+use crate::camera::Lighting;
+use crate::layout::{transfer, CellLayout};
+use crate::projector_link::HeadlessProjector;
+use crate::world::World;
+use crate::WorkcellError;
+use folio_calib::handeye::HandEyeParams;
+use folio_calib::homography::HomographyParams;
+use folio_calib::parts::camera::calibrate_camera;
+use folio_calib::parts::projector::{projector_part, solve_projector, undistorted_pairs};
+use folio_calib::parts::robot::{assemble_samples, solve_robot};
+use folio_calib::parts::table::fit_table_to_board;
+use folio_calib::pattern::{detect_pattern_pairs, ProjectorPattern};
+use folio_calib::provenance::provenance_of;
+use folio_core::calibration::CameraPixels;
+use folio_core::job::{CancelToken, Progress};
+use folio_core::overlay::{Message, Reply, Scene};
+use folio_core::overlay_client::OverlayClient;
+use folio_core::rigid::rotation_vector;
+use folio_core::ur_pose::UrPose;
+use folio_core::{CalibrationFile, Rigid3};
+use folio_robot::motion::arm::Arm;
+use folio_robot::motion::limits::MotionLimits;
+use folio_robot::motion::path::{CheckedPath, Waypoint};
+use nalgebra::{Point2, Point3, Rotation3, Vector3};
+use opencv::core::Mat;
+use opencv::imgproc;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::time::Duration;
+
+/// Target poses the robot shows the camera.
+pub const VIEWS: usize = 20;
+
+/// The room's light while the projector's pattern is captured (dimmed, as in a real cell).
+const DIMMED: f64 = 0.25;
+
+/// The working light.
+const WORKING_LIGHT: f64 = 1.0;
+
+/// The projector's full white as a share of the working light.
+pub const PROJECTOR_GAIN: f64 = 0.9;
+
+/// How long connecting to the arm may take.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Speed and acceleration of the moves between views.
+const VIEW_SPEED: f64 = 0.25;
+const VIEW_ACCELERATION: f64 = 1.0;
+
+/// The calibration and how far each part is from the truth.
+#[derive(Debug, Clone)]
+pub struct CalibrationRun {
+    /// What a real cell would save.
+    pub file: CalibrationFile,
+    /// Its errors against the world.
+    pub check: CalibrationCheck,
+}
+
+/// Each calibrated part against the truth (the targets in brackets).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CalibrationCheck {
+    /// Views of the target used for the intrinsics, of [`VIEWS`].
+    pub views_used: usize,
+    /// Reprojection RMS of the intrinsics fit, pixels (≤ 0.3).
+    pub reprojection_rms_px: f64,
+    /// The larger of the focal lengths' relative errors, per cent (≤ 0.5).
+    pub focal_error_pct: f64,
+    /// Largest error of the camera → projector mapping over the whole projector frame,
+    /// projector pixels (≤ 0.5).
+    pub projector_max_px: f64,
+    /// RMS of the same, projector pixels.
+    pub projector_rms_px: f64,
+    /// `base_T_cam`'s translation error, millimetres (≤ 0.5).
+    pub base_t_cam_mm: f64,
+    /// `base_T_cam`'s rotation error, degrees (≤ 0.1).
+    pub base_t_cam_deg: f64,
+    /// Largest distance of the reconstruction area's true corners from the fitted table
+    /// plane, millimetres (≤ 0.2).
+    pub table_plane_max_mm: f64,
+    /// Largest error of a reconstruction-area corner through the calibrated table frame
+    /// (`base_T_table`), millimetres.
+    pub table_frame_max_mm: f64,
+}
+
+/// Calibrates `world`'s cell; the projector must be the world's. One progress step per view
+/// and per part; a cancel is honoured between views.
+pub fn calibrate_cell(
+    world: &World,
+    projector: &mut HeadlessProjector,
+    progress: &Progress,
+    cancel: &CancelToken,
+) -> Result<CalibrationRun, WorkcellError> {
+    let layout = &world.layout;
+    let mut overlay = OverlayClient::connect(projector.socket(), "workcell calibration")
+        .map_err(|e| WorkcellError::Projector(e.to_string()))?;
+    show(&mut overlay, Scene::default())?;
+    let dark = projector.frame()?;
+
+    let mut arm = Arm::connect(world.sim.addresses(), CONNECT_TIMEOUT).map_err(robot)?;
+    let limits = MotionLimits::default();
+    world.mount_target(true);
+    let mut views = Vec::with_capacity(VIEWS);
+    let mut poses = Vec::with_capacity(VIEWS);
+    progress.set_total(VIEWS as u64 + 3, "showing the target to the camera");
+    let start = arm.last_sample().map_or_else(Vector3::zeros, |sample| {
+        Vector3::new(sample.tcp[0], sample.tcp[1], sample.tcp[2])
+    });
+    for (k, base_t_tool) in around_from(target_views(layout), start).iter().enumerate() {
+        if cancel.is_cancelled() {
+            world.mount_target(false);
+            return Err(WorkcellError::Invalid("calibration cancelled".into()));
+        }
+        let waypoint = Waypoint {
+            pose: UrPose::from_rigid(base_t_tool),
+            speed: VIEW_SPEED,
+            acceleration: VIEW_ACCELERATION,
+        };
+        let path = CheckedPath::new(vec![waypoint], &limits).map_err(robot)?;
+        let reached = arm.move_through("calibration view", &path).map_err(robot)?;
+        poses.push(UrPose(reached.tcp).to_rigid());
+        views.push(gray(&world.capture(&lit(&dark, WORKING_LIGHT), 100 + k as u64)?)?);
+        progress.step(&format!("view {}", k + 1));
+    }
+    world.mount_target(false);
+    let names: Vec<String> = (1..=views.len()).map(|k| format!("view-{k:02}")).collect();
+    let by_name: HashMap<&str, &Mat> = names.iter().map(String::as_str).zip(&views).collect();
+    let load = |name: &str| {
+        by_name
+            .get(name)
+            .map(|image| (*image).clone())
+            .ok_or_else(|| folio_calib::CalibError::Invalid(format!("no view called {name}")))
+    };
+    let silent = Progress::silent();
+    let camera = calibrate_camera(&layout.target_board, "workcell target", &names, load, &silent, cancel)?;
+    let intrinsics = camera.calibration.intrinsics;
+    let views_used = views.len() - camera.calibration.rejected.len();
+    progress.step(&format!("intrinsics: RMS {:.3} px", camera.calibration.rms_px));
+
+    let samples = assemble_samples(&layout.target_board, &intrinsics, &poses, &names, load, &silent, cancel)?;
+    let robot_part = solve_robot(
+        &samples.samples,
+        &HandEyeParams::default(),
+        provenance_of(names.clone()),
+    )?;
+    progress.step(&format!(
+        "hand-eye: {:.3} mm, {:.4} deg RMS",
+        robot_part.calibration.rms_translation_mm, robot_part.calibration.rms_rotation_deg
+    ));
+
+    let mat_view = gray(&world.capture(&lit(&dark, WORKING_LIGHT), 200)?)?;
+    let table = fit_table_to_board(
+        &mat_view,
+        &layout.frame_board,
+        &intrinsics,
+        provenance_of(vec!["mat view".into()]),
+    )?;
+
+    let pattern = ProjectorPattern::new(layout.projector_size[0], layout.projector_size[1])?;
+    show(&mut overlay, pattern.scene(&pattern.render()?)?)?;
+    let pattern_frame = projector.frame()?;
+    let pattern_view = gray(&world.capture(&lit(&pattern_frame, DIMMED), 300)?)?;
+    show(&mut overlay, Scene::default())?;
+    let raw = detect_pattern_pairs(&pattern_view, &pattern)?;
+    let pairs = undistorted_pairs(&raw, &intrinsics)?;
+    let estimate = solve_projector(&pairs, &HomographyParams::default())?;
+    let projector_part = projector_part(
+        &estimate,
+        layout.projector_size,
+        CameraPixels::Undistorted,
+        provenance_of(vec!["pattern view".into()]),
+    )?;
+    progress.step(&format!("projector: {:.3} px RMS", estimate.rms_px));
+
+    let file = CalibrationFile {
+        camera: Some(camera.calibration),
+        table: Some(table.calibration),
+        projector: Some(projector_part),
+        robot: Some(robot_part.calibration),
+        ..CalibrationFile::default()
+    };
+    let check = check_against_truth(layout, &file, views_used)?;
+    Ok(CalibrationRun { file, check })
+}
+
+/// The room at `ambient` light with the projector casting `frame`.
+fn lit(frame: &Mat, ambient: f64) -> Lighting<'_> {
+    Lighting {
+        ambient,
+        projector_bgra: Some(frame),
+        projector_gain: PROJECTOR_GAIN,
+    }
+}
+
+/// Sends `scene` and waits until the projector has drawn it.
+fn show(overlay: &mut OverlayClient, scene: Scene) -> Result<(), WorkcellError> {
+    match overlay.send(&Message::Scene(scene)) {
+        Ok(Reply::Ok) => Ok(()),
+        Ok(other) => Err(WorkcellError::Projector(format!("the projector answered {other:?}"))),
+        Err(error) => Err(WorkcellError::Projector(error.to_string())),
+    }
+}
+
+fn robot(error: impl std::fmt::Display) -> WorkcellError {
+    WorkcellError::Robot(error.to_string())
+}
+
+fn gray(frame: &Mat) -> Result<Mat, WorkcellError> {
+    let mut gray = Mat::default();
+    imgproc::cvt_color(frame, &mut gray, imgproc::COLOR_BGR2GRAY, 0)?;
+    Ok(gray)
+}
+
+/// The tool poses (`base_T_tool`) that show the target around the robot's base: on two rings
+/// (0.18 and 0.25 m from the base axis, closer across the table), 0.10 to 0.24 m above the
+/// table, tilted up to 35° and turned up to 40°, so that the views cover the image and vary in
+/// depth and angle.
+pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
+    let spec = &layout.target_board;
+    let centre_in_target = Vector3::new(
+        f64::from(spec.squares_x) * spec.square_length_m / 2.0,
+        f64::from(spec.squares_y) * spec.square_length_m / 2.0,
+        0.0,
+    );
+    let base_in_table = layout.table_t_base().translation();
+    let target_t_tool = layout.tool_t_target.inverse();
+    (0..VIEWS)
+        .map(|k| {
+            let turn = std::f64::consts::TAU * k as f64 / VIEWS as f64;
+            let radius = if k % 2 == 0 { 0.18 } else { 0.25 };
+            let height = 0.10 + 0.14 * ((k * 7) % VIEWS) as f64 / VIEWS as f64;
+            let tilt = 35f64.to_radians();
+            let rotation = Rotation3::from_euler_angles(
+                tilt * (turn * 3.0).sin(),
+                tilt * (turn * 2.0 + 1.0).cos(),
+                40f64.to_radians() * (turn * 5.0).sin(),
+            );
+            let centre = Vector3::new(
+                base_in_table.x + radius * turn.cos(),
+                base_in_table.y + 0.85 * radius * turn.sin(),
+                -height,
+            );
+            let table_t_target = Rigid3::from_parts(rotation, centre - rotation * centre_in_target);
+            layout
+                .base_t_table
+                .then_after(&table_t_target)
+                .then_after(&target_t_tool)
+        })
+        .collect()
+}
+
+/// `views` (on rings around the base) in their ring order, starting with the one nearest in
+/// azimuth to `start`, so that no straight move between two of them passes over the base,
+/// where the arm cannot reach.
+fn around_from(mut views: Vec<Rigid3>, start: Vector3<f64>) -> Vec<Rigid3> {
+    let azimuth = |p: Vector3<f64>| p.y.atan2(p.x);
+    let gap = |view: &Rigid3| {
+        let d = azimuth(view.translation()) - azimuth(start);
+        d.sin().atan2(d.cos()).abs()
+    };
+    let first = (0..views.len())
+        .min_by(|&a, &b| gap(&views[a]).total_cmp(&gap(&views[b])))
+        .unwrap_or(0);
+    views.rotate_left(first);
+    views
+}
+
+/// The errors of `file` against `layout`'s truth.
+pub fn check_against_truth(
+    layout: &CellLayout,
+    file: &CalibrationFile,
+    views_used: usize,
+) -> Result<CalibrationCheck, WorkcellError> {
+    let missing = |part: &str| WorkcellError::Invalid(format!("the calibration has no {part} part"));
+    let camera = file.camera.as_ref().ok_or_else(|| missing("camera"))?;
+    let robot = file.robot.as_ref().ok_or_else(|| missing("robot"))?;
+    let table = file.table.as_ref().ok_or_else(|| missing("table"))?;
+    let truth = &layout.camera;
+    let found = &camera.intrinsics;
+    let focal_error_pct = 100.0 * ((found.fx - truth.fx).abs() / truth.fx).max((found.fy - truth.fy).abs() / truth.fy);
+
+    let ideal_h_projector = layout.ideal_h_projector();
+    let [pw, ph] = layout.projector_size.map(f64::from);
+    let mut errors = Vec::new();
+    for row in 0..=12 {
+        for column in 0..=20 {
+            let p = Point2::new(
+                (pw - 1.0) * f64::from(column) / 20.0,
+                (ph - 1.0) * f64::from(row) / 12.0,
+            );
+            let ideal = transfer(&ideal_h_projector, p);
+            let ray = Vector3::new((ideal.x - truth.cx) / truth.fx, (ideal.y - truth.cy) / truth.fy, 1.0);
+            let Some(seen) = truth.project(&ray) else { continue };
+            let inside =
+                (0.0..f64::from(truth.width)).contains(&seen.x) && (0.0..f64::from(truth.height)).contains(&seen.y);
+            if !inside {
+                continue;
+            }
+            let mapped = file
+                .projector_pixel(seen)
+                .map_err(|e| WorkcellError::Invalid(e.to_string()))?;
+            errors.push((mapped - p).norm());
+        }
+    }
+    let projector_max_px = errors.iter().copied().fold(0.0, f64::max);
+    let projector_rms_px = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len().max(1) as f64).sqrt();
+
+    let base_t_cam_true = layout.base_t_table.then_after(&layout.cam_t_table.inverse());
+    let difference = base_t_cam_true.inverse().then_after(&robot.base_t_cam);
+    let base_t_cam_mm = (robot.base_t_cam.translation() - base_t_cam_true.translation()).norm() * 1e3;
+    let base_t_cam_deg = rotation_vector(&difference.rotation()).norm().to_degrees();
+
+    let base_t_table = file.base_t_table().map_err(|e| WorkcellError::Invalid(e.to_string()))?;
+    let mut table_plane_max_mm: f64 = 0.0;
+    let mut table_frame_max_mm: f64 = 0.0;
+    for corner in layout.reconstruction_area.corners() {
+        let on_table = Point3::new(corner.x, corner.y, 0.0);
+        let in_camera = layout.cam_t_table.apply(&on_table);
+        table_plane_max_mm = table_plane_max_mm.max(table.cam_plane.signed_distance(&in_camera).abs() * 1e3);
+        let true_in_base = layout.base_t_table.apply(&on_table);
+        table_frame_max_mm = table_frame_max_mm.max((base_t_table.apply(&on_table) - true_in_base).norm() * 1e3);
+    }
+    Ok(CalibrationCheck {
+        views_used,
+        reprojection_rms_px: camera.rms_px,
+        focal_error_pct,
+        projector_max_px,
+        projector_rms_px,
+        base_t_cam_mm,
+        base_t_cam_deg,
+        table_plane_max_mm,
+        table_frame_max_mm,
+    })
+}
