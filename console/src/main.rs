@@ -7,6 +7,7 @@
 //! Machine output goes to stdout, logs and progress bars to stderr.
 
 mod bench_command;
+mod demo_command;
 mod job_bar;
 mod locate_command;
 mod robot_bench_command;
@@ -44,6 +45,9 @@ enum Command {
     Tear(tear_command::TearArgs),
     /// Score runs of `locate` against the truth `tear` wrote: fragments within 8 px, median ms.
     Score(score_command::ScoreArgs),
+    /// Run a whole reconstruction on the virtual workcell; writes its pictures and placements
+    /// and prints one JSON line.
+    Demo(demo_command::DemoArgs),
     /// List the localisation methods this build provides.
     Methods,
 }
@@ -56,6 +60,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Locate(args) => locate_command::run(args),
+        Command::Demo(args) => demo_command::run(args),
         Command::Bench(args) => bench_command::run(args),
         Command::Segment(args) => segment_command::run(args),
         Command::Tear(args) => tear_command::run(args),

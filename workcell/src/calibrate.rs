@@ -114,7 +114,7 @@ pub fn calibrate_cell(
     let start = arm.last_sample().map_or_else(Vector3::zeros, |sample| {
         Vector3::new(sample.tcp[0], sample.tcp[1], sample.tcp[2])
     });
-    for (k, base_t_tool) in around_from(target_views(layout), start).iter().enumerate() {
+    for (k, base_t_tool) in swept_from(target_views(layout), start).iter().enumerate() {
         if cancel.is_cancelled() {
             world.mount_target(false);
             return Err(WorkcellError::Invalid("calibration cancelled".into()));
@@ -219,10 +219,11 @@ fn gray(frame: &Mat) -> Result<Mat, WorkcellError> {
     Ok(gray)
 }
 
-/// The tool poses (`base_T_tool`) that show the target around the robot's base: on two rings
-/// (0.18 and 0.25 m from the base axis, closer across the table), 0.10 to 0.24 m above the
-/// table, tilted up to 35° and turned up to 40°, so that the views cover the image and vary in
-/// depth and angle.
+/// The tool poses (`base_T_tool`) that show the target to the camera, on three arcs in front
+/// of the robot's base (0.22, 0.30 and 0.38 m from its axis, swept from one side of the table
+/// to the other), 0.10 to 0.24 m above the table (the far arc lower, within the arm's
+/// reach), tilted up to 35° and turned up to 40°, so that the views cover the image and vary
+/// in depth and angle.
 pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
     let spec = &layout.target_board;
     let centre_in_target = Vector3::new(
@@ -235,8 +236,10 @@ pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
     (0..VIEWS)
         .map(|k| {
             let turn = std::f64::consts::TAU * k as f64 / VIEWS as f64;
-            let radius = if k % 2 == 0 { 0.18 } else { 0.25 };
-            let height = 0.10 + 0.14 * ((k * 7) % VIEWS) as f64 / VIEWS as f64;
+            let sweep = (20.0 + 140.0 * k as f64 / (VIEWS - 1) as f64).to_radians();
+            let radius = [0.22, 0.30, 0.38][k % 3];
+            let highest = if k % 3 == 2 { 0.16 } else { 0.24 };
+            let height = 0.10 + (highest - 0.10) * ((k * 7) % VIEWS) as f64 / VIEWS as f64;
             let tilt = 35f64.to_radians();
             let rotation = Rotation3::from_euler_angles(
                 tilt * (turn * 3.0).sin(),
@@ -244,8 +247,8 @@ pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
                 40f64.to_radians() * (turn * 5.0).sin(),
             );
             let centre = Vector3::new(
-                base_in_table.x + radius * turn.cos(),
-                base_in_table.y + 0.85 * radius * turn.sin(),
+                base_in_table.x + radius * sweep.cos(),
+                base_in_table.y - radius * sweep.sin(),
                 -height,
             );
             let table_t_target = Rigid3::from_parts(rotation, centre - rotation * centre_in_target);
@@ -257,19 +260,20 @@ pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
         .collect()
 }
 
-/// `views` (on rings around the base) in their ring order, starting with the one nearest in
-/// azimuth to `start`, so that no straight move between two of them passes over the base,
-/// where the arm cannot reach.
-fn around_from(mut views: Vec<Rigid3>, start: Vector3<f64>) -> Vec<Rigid3> {
-    let azimuth = |p: Vector3<f64>| p.y.atan2(p.x);
-    let gap = |view: &Rigid3| {
-        let d = azimuth(view.translation()) - azimuth(start);
-        d.sin().atan2(d.cos()).abs()
+/// `views` (swept round the front of the base) from the end nearer in azimuth to `start`, so
+/// that no straight move between two of them passes over the base, where the arm cannot
+/// reach.
+fn swept_from(mut views: Vec<Rigid3>, start: Vector3<f64>) -> Vec<Rigid3> {
+    let gap = |view: Option<&Rigid3>| {
+        view.map_or(f64::INFINITY, |view| {
+            let p = view.translation();
+            let d = p.y.atan2(p.x) - start.y.atan2(start.x);
+            d.sin().atan2(d.cos()).abs()
+        })
     };
-    let first = (0..views.len())
-        .min_by(|&a, &b| gap(&views[a]).total_cmp(&gap(&views[b])))
-        .unwrap_or(0);
-    views.rotate_left(first);
+    if gap(views.last()) < gap(views.first()) {
+        views.reverse();
+    }
     views
 }
 

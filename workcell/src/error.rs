@@ -21,6 +21,9 @@ pub enum WorkcellError {
     /// Damage could not be applied.
     #[error("damaging a piece: {0}")]
     Damage(#[from] folio_eval::damage::DamageError),
+    /// Segmentation or localisation failed.
+    #[error("vision: {0}")]
+    Vision(#[from] folio_vision::VisionError),
     /// OpenCV failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),

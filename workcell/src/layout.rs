@@ -5,7 +5,7 @@
 //! outer corner as the camera sees it, x along the mat's long side, y along its short side, z
 //! into the table. The mat is a ChArUco board of which only the outer two rings of squares
 //! show, the rest under a felt on which the fragments lie: the detection area on the left, the
-//! reconstruction area on the right, the robot's base between them.
+//! reconstruction area on the right, the robot's base past the far edge between them.
 
 use folio_calib::board::BoardSpec;
 use folio_calib::homography::direct_linear_transform;
@@ -87,8 +87,8 @@ pub const VISIBLE_RINGS: u32 = 2;
 
 impl CellLayout {
     /// The cell the demo and the tests use: a 26 × 16 mat of 25 mm squares, a camera 0.85 m
-    /// above it, a projector covering the felt with some keystone, and the robot's base
-    /// between the two areas.
+    /// above it, a projector covering the felt with some keystone, and the robot's base just
+    /// past the mat's far edge, between the two areas' ends.
     pub fn standard() -> Result<Self, CalibError> {
         let frame_board = BoardSpec {
             squares_x: 26,
@@ -120,8 +120,9 @@ impl CellLayout {
             Rotation3::from_euler_angles(0.008, -0.016, 0.012),
             Vector3::new(mat_w / 2.0 + 0.004, mat_h / 2.0 + 0.002, -0.85),
         );
-        // The base stands between the areas; its z is up, the table's down.
-        let base_at = [mat_w / 2.0, mat_h / 2.0];
+        // The base stands past the mat's far edge, facing the areas; its z is up, the
+        // table's down.
+        let base_at = [mat_w / 2.0, mat_h + 0.05];
         let table_t_base = Rigid3::from_parts(
             Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
             Vector3::new(base_at[0], base_at[1], 0.0),
@@ -141,13 +142,14 @@ impl CellLayout {
             cam_t_table: table_t_cam.inverse(),
             base_t_table: table_t_base.inverse(),
             frame_board,
+            // The areas keep 0.15 m from the base's axis, where the arm cannot reach.
             detection_area: TableRect {
                 min: [felt.min[0] + 0.01, felt.min[1] + 0.01],
-                max: [base_at[0] - 0.06, felt.max[1] - 0.01],
+                max: [base_at[0] + 0.005, base_at[1] - 0.15],
             },
             reconstruction_area: TableRect {
-                min: [base_at[0] + 0.06, felt.min[1] + 0.01],
-                max: [felt.max[0] - 0.01, felt.max[1] - 0.01],
+                min: [base_at[0] + 0.035, felt.min[1] + 0.01],
+                max: [felt.max[0] - 0.01, base_at[1] - 0.15],
             },
             felt,
             projector_size,

@@ -11,11 +11,19 @@
 //! | `scatter` | the pieces laid apart in the detection area |
 //! | `projector_link` | the real folio-projector run headless, its frames read back |
 //! | `calibrate` | the cell calibrated from images through the library routines, checked against the truth |
+//! | `cell_map` | the calibration's maps between camera pixels, table metres and projector pixels |
+//! | `guidance` | the projector's guidance: boxes and numbers, the target outline and its arrow |
+//! | `check` | the placement check by camera: the change a placement makes, located again |
+//! | `demo` | a whole reconstruction: calibrate, segment, locate, guide, place, check |
 //! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
 
 pub mod calibrate;
 pub mod camera;
+pub mod cell_map;
+pub mod check;
+pub mod demo;
 mod error;
+pub mod guidance;
 pub mod layout;
 pub mod page;
 pub mod projector_link;

@@ -167,6 +167,77 @@ impl World {
         Similarity2::new(self.metres_per_page_px, yaw, centre.x - offset.x, centre.y - offset.y)
     }
 
+    /// The piece lying under camera pixel `pixel`, by the truth: the one whose centroid is
+    /// nearest the table point the pixel sees, within 4 cm.
+    pub fn piece_under_pixel(&self, pixel: Point2<f64>) -> Option<usize> {
+        let camera = &self.layout.camera;
+        let normalised = camera.undistort_pixel(pixel).ok()?;
+        let ideal = Point2::new(
+            camera.fx * normalised.x + camera.cx,
+            camera.fy * normalised.y + camera.cy,
+        );
+        let table_h_ideal = self.layout.ideal_h_table().try_inverse()?;
+        let seen = crate::layout::transfer(&table_h_ideal, ideal);
+        (0..self.pieces.len())
+            .filter_map(|k| {
+                let (pose, height) = self.table_h_piece(k)?;
+                let centre = pose.apply(self.pieces[k].centroid_px);
+                (height == 0.0).then_some((k, (centre - seen).norm()))
+            })
+            .filter(|&(_, distance)| distance < 0.04)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(k, _)| k)
+    }
+
+    /// The camera pixel (with the lens's distortion) that sees table point `p`, by the truth.
+    pub fn true_pixel_of_table(&self, p: Point2<f64>) -> Option<Point2<f64>> {
+        let camera = &self.layout.camera;
+        let ideal = crate::layout::transfer(&self.layout.ideal_h_table(), p);
+        camera.project(&Vector3::new(
+            (ideal.x - camera.cx) / camera.fx,
+            (ideal.y - camera.cy) / camera.fy,
+            1.0,
+        ))
+    }
+
+    /// Puts piece `k` down by hand with its centroid at `centre` (table metres), its picture's
+    /// x axis turned `yaw` from the table's.
+    pub fn put_piece(&self, k: usize, centre: Point2<f64>, yaw: f64) {
+        let base_t_table = self.layout.base_t_table;
+        let at = base_t_table.apply(&Point3::new(centre.x, centre.y, 0.0));
+        let along = base_t_table.rotation() * Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let shared = self.sim.runner.shared();
+        let mut state = shared.lock();
+        if let Some(fragment) = state.gripper.fragments.get_mut(k) {
+            fragment.centre = [at.x, at.y];
+            fragment.yaw_rad = along.y.atan2(along.x);
+        }
+        shared.sync_gripper(&mut state);
+    }
+
+    /// How far piece `k` lies from where `table_t_template` (the page's template, of
+    /// `template_size` pixels, on the table) puts it, by the truth.
+    pub fn true_error(
+        &self,
+        k: usize,
+        table_t_template: &Similarity2,
+        template_size: [u32; 2],
+    ) -> Option<folio_core::placement::PlacementError> {
+        let piece = self.pieces.get(k)?;
+        let (lies, height) = self.table_h_piece(k)?;
+        let page_size = (self.page.cols(), self.page.rows());
+        let template_t_page = Similarity2::resize_map(page_size, (template_size[0] as i32, template_size[1] as i32));
+        let belongs = table_t_template
+            .then_after(&template_t_page)
+            .then_after(&piece.page_t_piece);
+        let turn = lies.angle_rad() - belongs.angle_rad();
+        let c = piece.centroid_px;
+        Some(folio_core::placement::PlacementError {
+            distance_mm: ((lies.apply(c) - belongs.apply(c)).norm().hypot(height)) * 1e3,
+            angle_deg: turn.sin().atan2(turn.cos()).to_degrees(),
+        })
+    }
+
     /// A camera frame of the world as it is now, lit by `lighting`; `seed` drives the noise.
     pub fn capture(&self, lighting: &Lighting, seed: u64) -> Result<Mat, WorkcellError> {
         let mut lying = Vec::new();

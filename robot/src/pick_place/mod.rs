@@ -60,8 +60,9 @@ impl Default for PickPlaceConfig {
 pub struct PickPlacePlan {
     /// To above the fragment, then down to it (the air goes on during this descent).
     pub descend_to_pick: [Waypoint; 2],
-    /// Up, across (turning), down onto the target.
-    pub carry: [Waypoint; 3],
+    /// Up, across (turning; by way of a point clear of the base when the straight line
+    /// would pass over it, see [`BASE_CLEARANCE_M`]), down onto the target.
+    pub carry: Vec<Waypoint>,
     /// Up from the target.
     pub retreat: Waypoint,
     /// The gripper's settings.
@@ -100,6 +101,45 @@ pub enum PlanError {
         /// The kinematics' reason.
         reason: String,
     },
+}
+
+/// The carry passes at least this far from the base's axis, metres: nearer, the wrist would
+/// have to pass through the arm's own shoulder, and the controller stops the move.
+pub const BASE_CLEARANCE_M: f64 = 0.15;
+
+/// The distance from the base's axis of the straight move from `a` to `b` (x and y only).
+fn axis_distance(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let (a, b) = (a.xy(), b.xy());
+    let d = b - a;
+    let t = if d.norm_squared() > 0.0 {
+        (-a.dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t).norm()
+}
+
+/// A point to pass by on the way from `from` to `to` when the straight line would come
+/// nearer the base's axis than [`BASE_CLEARANCE_M`]: off the line's side away from the axis,
+/// pushed out until both legs are clear; `None` when the straight line is clear (or no point
+/// within 0.5 m of the axis clears it, which the workspace check then refuses).
+fn carry_via(from: &Vector3<f64>, to: &Vector3<f64>) -> Option<Vector3<f64>> {
+    if axis_distance(from, to) >= BASE_CLEARANCE_M {
+        return None;
+    }
+    let d = (to - from).xy();
+    let mut side = nalgebra::Vector2::new(-d.y, d.x).try_normalize(1e-12)?;
+    if side.dot(&((from + to).xy() / 2.0)) < 0.0 {
+        side = -side;
+    }
+    let start = from.xy().norm().max(to.xy().norm()).max(BASE_CLEARANCE_M);
+    (0..12)
+        .map(|k| start * 1.1_f64.powi(k))
+        .map(|radius| {
+            let via = side * radius;
+            Vector3::new(via.x, via.y, from.z.max(to.z))
+        })
+        .find(|via| axis_distance(from, via).min(axis_distance(via, to)) >= BASE_CLEARANCE_M)
 }
 
 /// Plans the move of the fragment lying at `pick` to `place`. The tool picks with its yaw at
@@ -152,22 +192,36 @@ pub fn plan(pick: &TablePose, place: &TablePose, config: &PickPlaceConfig) -> Re
             waypoint(at(&pick.position, up), 0.0, travel),
             waypoint(at(&pick.position, 0.0), 0.0, slow),
         ],
-        carry: [
-            waypoint(at(&pick.position, up), 0.0, slow),
-            waypoint(at(&place.position, up), turn, travel),
-            waypoint(at(&place.position, 0.0), turn, slow),
-        ],
+        carry: std::iter::once(waypoint(at(&pick.position, up), 0.0, slow))
+            .chain(
+                carry_via(&at(&pick.position, up), &at(&place.position, up))
+                    .map(|via| waypoint(via, turn / 2.0, travel)),
+            )
+            .chain([
+                waypoint(at(&place.position, up), turn, travel),
+                waypoint(at(&place.position, 0.0), turn, slow),
+            ])
+            .collect(),
         retreat: waypoint(at(&place.position, up), turn, slow),
         config: *config,
     };
+    let carried = plan.carry.len();
+    let carry_names = plan.carry.iter().enumerate().map(|(k, waypoint)| {
+        let what = match k {
+            0 => "lift",
+            k if k + 2 == carried => "place approach",
+            k if k + 1 == carried => "place",
+            _ => "carry via",
+        };
+        (what, waypoint)
+    });
     let named = [
         ("pick approach", &plan.descend_to_pick[0]),
         ("pick", &plan.descend_to_pick[1]),
-        ("lift", &plan.carry[0]),
-        ("place approach", &plan.carry[1]),
-        ("place", &plan.carry[2]),
-        ("retreat", &plan.retreat),
-    ];
+    ]
+    .into_iter()
+    .chain(carry_names)
+    .chain([("retreat", &plan.retreat)]);
     for (what, waypoint) in named {
         limits.check_pose(&waypoint.pose).map_err(|breach| match breach {
             PoseBreach::OutsideWorkspace { at } => PlanError::OutsideWorkspace { what, at },
@@ -183,6 +237,39 @@ pub fn plan(pick: &TablePose, place: &TablePose, config: &PickPlaceConfig) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_carry_over_the_base_goes_round_it() {
+        let pick = TablePose {
+            position: [-0.2, 0.05, 0.0002],
+            yaw_rad: 0.0,
+        };
+        let place = TablePose {
+            position: [0.21, -0.04, 0.0002],
+            yaw_rad: 1.0,
+        };
+        let plan = plan(&pick, &place, &PickPlaceConfig::default()).unwrap();
+        assert_eq!(plan.carry.len(), 4, "a point to pass by");
+        for pair in plan.carry.windows(2) {
+            let (a, b) = (pair[0].pose.position(), pair[1].pose.position());
+            assert!(axis_distance(&a, &b) >= BASE_CLEARANCE_M * 0.99, "{a} -> {b}");
+        }
+        let clear = TablePose {
+            position: [0.25, -0.2, 0.0002],
+            yaw_rad: 0.0,
+        };
+        let beside = TablePose {
+            position: [0.05, -0.32, 0.0002],
+            yaw_rad: 0.0,
+        };
+        assert_eq!(
+            super::plan(&clear, &beside, &PickPlaceConfig::default())
+                .unwrap()
+                .carry
+                .len(),
+            3
+        );
+    }
 
     #[test]
     fn the_plan_descends_carries_turning_and_retreats() {

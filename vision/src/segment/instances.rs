@@ -213,8 +213,9 @@ fn fragment_from_label(labels: &Mat, label: i32, bbox: Rect) -> Result<Segmented
 }
 
 /// The fragment whose mask is `mask` (`CV_8UC1`, 255 on the fragment), which covers `bbox` of
-/// the image: its area, centroid and contours.
-pub(super) fn fragment_from_mask(mask: Mat, bbox: Rect) -> Result<SegmentedFragment, VisionError> {
+/// the image: its area, centroid and contours (numbered 0, of no frame, until the caller
+/// says).
+pub fn fragment_from_mask(mask: Mat, bbox: Rect) -> Result<SegmentedFragment, VisionError> {
     let mut area = 0u64;
     let (mut sum_x, mut sum_y) = (0.0f64, 0.0f64);
     let w = bbox.width as usize;
