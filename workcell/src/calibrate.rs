@@ -91,18 +91,18 @@ pub struct CalibrationCheck {
     pub table_frame_max_mm: f64,
 }
 
-/// Calibrates `world`'s cell; the projector must be the world's. One progress step per view
-/// and per part; a cancel is honoured between views.
+/// Calibrates `world`'s cell; the projector must be the world's, `overlay` connected to it
+/// (the projector takes one console at a time, so the caller keeps the one connection). One
+/// progress step per view and per part; a cancel is honoured between views.
 pub fn calibrate_cell(
     world: &World,
     projector: &mut HeadlessProjector,
+    overlay: &mut OverlayClient,
     progress: &Progress,
     cancel: &CancelToken,
 ) -> Result<CalibrationRun, WorkcellError> {
     let layout = &world.layout;
-    let mut overlay = OverlayClient::connect(projector.socket(), "workcell calibration")
-        .map_err(|e| WorkcellError::Projector(e.to_string()))?;
-    show(&mut overlay, Scene::default())?;
+    show(overlay, Scene::default())?;
     let dark = projector.frame()?;
 
     let mut arm = Arm::connect(world.sim.addresses(), CONNECT_TIMEOUT).map_err(robot)?;
@@ -165,10 +165,10 @@ pub fn calibrate_cell(
     )?;
 
     let pattern = ProjectorPattern::new(layout.projector_size[0], layout.projector_size[1])?;
-    show(&mut overlay, pattern.scene(&pattern.render()?)?)?;
+    show(overlay, pattern.scene(&pattern.render()?)?)?;
     let pattern_frame = projector.frame()?;
     let pattern_view = gray(&world.capture(&lit(&pattern_frame, DIMMED), 300)?)?;
-    show(&mut overlay, Scene::default())?;
+    show(overlay, Scene::default())?;
     let raw = detect_pattern_pairs(&pattern_view, &pattern)?;
     let pairs = undistorted_pairs(&raw, &intrinsics)?;
     let estimate = solve_projector(&pairs, &HomographyParams::default())?;

@@ -153,7 +153,7 @@ pub fn run_demo(
         .map_err(|e| WorkcellError::Invalid(format!("{}: cannot create the folder: {e}", out.display())))?;
     let reference = folio_vision::images::read_bgr(&settings.template)
         .map_err(|e| WorkcellError::Invalid(format!("{}: {e}", settings.template.display())))?;
-    let layout = CellLayout::standard()?;
+    let layout = CellLayout::standard()?.with_page(reference.cols(), reference.rows());
     let world = World::start(
         layout.clone(),
         &WorldSettings {
@@ -171,14 +171,14 @@ pub fn run_demo(
     )?;
     let scratch = tempfile::tempdir().map_err(|e| WorkcellError::Invalid(format!("no temporary folder: {e}")))?;
     let mut projector = HeadlessProjector::start(&projector_binary()?, scratch.path(), layout.projector_size)?;
+    let mut overlay = OverlayClient::connect(projector.socket(), "folio demo")
+        .map_err(|e| WorkcellError::Projector(e.to_string()))?;
     progress.say("calibrating the cell from its camera");
-    let calibration = calibrate_cell(&world, &mut projector, &Progress::silent(), cancel)?;
+    let calibration = calibrate_cell(&world, &mut projector, &mut overlay, &Progress::silent(), cancel)?;
     let file = calibration.file;
     file.save(&out.join("calibration.json"))
         .map_err(|e| WorkcellError::Invalid(e.to_string()))?;
     let map = CellMap::new(&file)?;
-    let mut overlay = OverlayClient::connect(projector.socket(), "folio demo")
-        .map_err(|e| WorkcellError::Projector(e.to_string()))?;
 
     world.lay_out();
     let dark = show(&mut overlay, &mut projector, Scene::default())?;
@@ -453,8 +453,8 @@ fn locate_all(
     for (record, mask) in fragments {
         let (enlarged, enlarged_t_frame) = enlarged_cutout(frame, record, mask)?;
         let image = FragmentImage::from_bgra(&format!("fragment {}", record.index), &enlarged)?;
-        sources.push(FragmentSource::Image(image));
         maps.push(enlarged_t_frame);
+        sources.push(FragmentSource::Image(image));
     }
     let batch = locate_batch(method, template, &FeatureCache::disabled(), sources, progress, cancel)?;
     let mut located = Vec::new();

@@ -77,9 +77,16 @@ pub struct CellLayout {
     pub tool_t_target: Rigid3,
     /// Paper thickness, metres.
     pub paper_thickness_m: f64,
-    /// Length of the page's longer side, metres.
+    /// Length of the page's longer side, metres ([`CellLayout::with_page`] sets it).
     pub page_long_side_m: f64,
 }
+
+/// The page's area on the table, square metres: a third of the detection area, so that its
+/// pieces can lie apart there.
+pub const PAGE_AREA_M2: f64 = 0.02;
+
+/// The page's longest side, metres, whatever its shape: it must fit the reconstruction area.
+pub const MAX_PAGE_SIDE_M: f64 = 0.17;
 
 /// Squares of the mat that show around the felt, on each side: corners between the outer two
 /// rings have a marker on both sides, which ChArUco interpolation needs.
@@ -160,8 +167,16 @@ impl CellLayout {
                 Vector3::new(-0.1052, -0.0748, 0.0061),
             ),
             paper_thickness_m: 0.0002,
-            page_long_side_m: 0.17,
+            page_long_side_m: MAX_PAGE_SIDE_M,
         })
+    }
+
+    /// This cell with a page of `width` × `height` pixels: [`PAGE_AREA_M2`] of paper, its
+    /// longer side at most [`MAX_PAGE_SIDE_M`].
+    pub fn with_page(mut self, width: i32, height: i32) -> Self {
+        let (long, short) = (f64::from(width.max(height)), f64::from(width.min(height).max(1)));
+        self.page_long_side_m = (PAGE_AREA_M2 * long / short).sqrt().min(MAX_PAGE_SIDE_M);
+        self
     }
 
     /// Table metres to undistorted camera pixels: `K · [r1 r2 t]` of `cam_T_table`.

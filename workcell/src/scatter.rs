@@ -14,7 +14,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Poses tried per piece.
-const TRIES: usize = 500;
+const TRIES: usize = 3000;
 
 /// Table left between two pieces, metres: enough for segmentation to keep them apart.
 pub const GAP_M: f64 = 0.008;

@@ -1,34 +1,30 @@
 //! The calibration chain in simulation, from rendered images only, against the world's truth:
 //! the targets of the workcell issue.
 
+mod common;
+
 use folio_core::job::{CancelToken, Progress};
-use folio_eval::damage::DamageLevel;
+use folio_core::overlay_client::OverlayClient;
 use folio_workcell::calibrate::calibrate_cell;
 use folio_workcell::layout::CellLayout;
 use folio_workcell::projector_link::{projector_binary, HeadlessProjector};
-use folio_workcell::world::{World, WorldSettings};
-use opencv::core::{Mat, Scalar, CV_8UC3};
-
-fn plain_page() -> Mat {
-    Mat::new_rows_cols_with_default(800, 600, CV_8UC3, Scalar::new(225.0, 230.0, 235.0, 0.0)).unwrap()
-}
+use folio_workcell::world::World;
 
 #[test]
 fn the_calibrated_cell_matches_the_truth() {
-    let settings = WorldSettings {
-        page: plain_page(),
-        pieces: 3,
-        seed: 4,
-        damage: DamageLevel::None,
-        host: "127.0.0.1".parse().unwrap(),
-        ports: [0, 0, 0],
-        time_scale: 10.0,
-        noise: Default::default(),
-    };
+    let settings = common::blank_page_world(3, 4, 10.0);
     let world = World::start(CellLayout::standard().unwrap(), &settings).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let mut projector = HeadlessProjector::start(&projector_binary().unwrap(), dir.path(), [1920, 1080]).unwrap();
-    let run = calibrate_cell(&world, &mut projector, &Progress::silent(), &CancelToken::new()).unwrap();
+    let mut overlay = OverlayClient::connect(projector.socket(), "calibration test").unwrap();
+    let run = calibrate_cell(
+        &world,
+        &mut projector,
+        &mut overlay,
+        &Progress::silent(),
+        &CancelToken::new(),
+    )
+    .unwrap();
     let check = run.check;
     assert!(check.views_used >= 15, "{check:?}");
     assert!(check.reprojection_rms_px <= 0.3, "{check:?}");
