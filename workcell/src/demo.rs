@@ -151,8 +151,8 @@ pub fn run_demo(
     let started = Instant::now();
     std::fs::create_dir_all(out)
         .map_err(|e| WorkcellError::Invalid(format!("{}: cannot create the folder: {e}", out.display())))?;
-    let reference = folio_vision::images::read_bgr(&settings.template)
-        .map_err(|e| WorkcellError::Invalid(format!("{}: {e}", settings.template.display())))?;
+    // The image reader's errors name the file.
+    let reference = folio_vision::images::read_bgr(&settings.template)?;
     let layout = CellLayout::standard()?.with_page(reference.cols(), reference.rows());
     let world = World::start(
         layout.clone(),
