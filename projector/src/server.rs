@@ -105,8 +105,11 @@ pub fn serve(listener: UnixListener, timeouts: Timeouts, sink: impl Fn(ServerEve
         }
         let (sink, busy) = (Arc::clone(&sink), Arc::clone(&busy));
         std::thread::spawn(move || {
-            let ended = handle_client(stream, timeouts, sink.as_ref());
+            let ended = handle_client(&stream, timeouts, sink.as_ref());
+            // The slot is free before the client sees its connection close, so a console
+            // that reconnects at once is not answered busy.
             busy.store(false, Ordering::SeqCst);
+            drop(stream);
             match ended {
                 Ended::Left => sink(ServerEvent::ClientGone),
                 Ended::TimedOut => true,
@@ -183,15 +186,15 @@ fn read_line(reader: &mut BufReader<UnixStream>, first: Duration, timeouts: Time
 }
 
 /// Serves one client until it disconnects, sends something unreadable or stops talking.
-fn handle_client(stream: UnixStream, timeouts: Timeouts, sink: &(dyn Fn(ServerEvent) -> bool + Send + Sync)) -> Ended {
-    let Ok(mut writer) = stream.try_clone() else {
+fn handle_client(stream: &UnixStream, timeouts: Timeouts, sink: &(dyn Fn(ServerEvent) -> bool + Send + Sync)) -> Ended {
+    let (Ok(mut writer), Ok(read_half)) = (stream.try_clone(), stream.try_clone()) else {
         return Ended::Left;
     };
     // A client that never reads its replies cannot hold the slot either.
     if writer.set_write_timeout(Some(timeouts.message)).is_err() {
         return Ended::Left;
     }
-    let mut reader = BufReader::new(stream);
+    let mut reader = BufReader::new(read_half);
     let mut greeted = false;
     loop {
         let wait = if greeted { timeouts.idle } else { timeouts.message };

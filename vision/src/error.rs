@@ -6,6 +6,14 @@ use std::path::PathBuf;
 /// What went wrong while reading an image or locating a fragment.
 #[derive(Debug, thiserror::Error)]
 pub enum VisionError {
+    /// A frame source cannot give frames: it has none, or it was lost.
+    #[error("{source_name}: {problem}")]
+    FrameSource {
+        /// The source (a folder, a camera).
+        source_name: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// The file could not be read from disk.
     #[error("{path}: cannot read the file: {source}")]
     Read {

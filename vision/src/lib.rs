@@ -6,6 +6,7 @@
 pub mod cache;
 pub mod dense;
 pub mod error;
+pub mod frame_source;
 pub mod images;
 pub mod learned;
 pub mod locate_batch;

@@ -7,9 +7,7 @@
 //! 3. The projector shows its pattern in a dimmed room; the camera's corners, undistorted
 //!    with the intrinsics just found, give the camera → projector homography.
 
-use crate::camera::Lighting;
 use crate::layout::{transfer, CellLayout};
-use crate::projector_link::HeadlessProjector;
 use crate::world::World;
 use crate::WorkcellError;
 use folio_calib::handeye::HandEyeParams;
@@ -30,6 +28,7 @@ use folio_core::{CalibrationFile, Rigid3};
 use folio_robot::motion::arm::Arm;
 use folio_robot::motion::limits::MotionLimits;
 use folio_robot::motion::path::{CheckedPath, Waypoint};
+use folio_vision::frame_source::FrameSource;
 use nalgebra::{Point2, Point3, Rotation3, Vector3};
 use opencv::core::Mat;
 use opencv::imgproc;
@@ -45,9 +44,6 @@ const DIMMED: f64 = 0.25;
 
 /// The working light.
 const WORKING_LIGHT: f64 = 1.0;
-
-/// The projector's full white as a share of the working light.
-pub const PROJECTOR_GAIN: f64 = 0.9;
 
 /// How long connecting to the arm may take.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(5);
@@ -91,19 +87,20 @@ pub struct CalibrationCheck {
     pub table_frame_max_mm: f64,
 }
 
-/// Calibrates `world`'s cell; the projector must be the world's, `overlay` connected to it
-/// (the projector takes one console at a time, so the caller keeps the one connection). One
-/// progress step per view and per part; a cancel is honoured between views.
+/// Calibrates `world`'s cell from the frames of `camera`, showing the pattern through
+/// `overlay` (connected to the world's projector, which takes one console at a time, so the
+/// caller keeps the one connection). One progress step per view and per part; a cancel is
+/// honoured between views. A camera that fails stops the calibration with its error; nothing
+/// is written, and the cell can be calibrated again.
 pub fn calibrate_cell(
     world: &World,
-    projector: &mut HeadlessProjector,
+    camera: &mut dyn FrameSource,
     overlay: &mut OverlayClient,
     progress: &Progress,
     cancel: &CancelToken,
 ) -> Result<CalibrationRun, WorkcellError> {
     let layout = &world.layout;
     show(overlay, Scene::default())?;
-    let dark = projector.frame()?;
 
     let mut arm = Arm::connect(world.sim.addresses(), CONNECT_TIMEOUT).map_err(robot)?;
     let limits = MotionLimits::default();
@@ -127,7 +124,7 @@ pub fn calibrate_cell(
         let path = CheckedPath::new(vec![waypoint], &limits).map_err(robot)?;
         let reached = arm.move_through("calibration view", &path).map_err(robot)?;
         poses.push(UrPose(reached.tcp).to_rigid());
-        views.push(gray(&world.capture(&lit(&dark, WORKING_LIGHT), 100 + k as u64)?)?);
+        views.push(gray(&next_frame(camera)?)?);
         progress.step(&format!("view {}", k + 1));
     }
     world.mount_target(false);
@@ -140,10 +137,10 @@ pub fn calibrate_cell(
             .ok_or_else(|| folio_calib::CalibError::Invalid(format!("no view called {name}")))
     };
     let silent = Progress::silent();
-    let camera = calibrate_camera(&layout.target_board, "workcell target", &names, load, &silent, cancel)?;
-    let intrinsics = camera.calibration.intrinsics;
-    let views_used = views.len() - camera.calibration.rejected.len();
-    progress.step(&format!("intrinsics: RMS {:.3} px", camera.calibration.rms_px));
+    let camera_part = calibrate_camera(&layout.target_board, "workcell target", &names, load, &silent, cancel)?;
+    let intrinsics = camera_part.calibration.intrinsics;
+    let views_used = views.len() - camera_part.calibration.rejected.len();
+    progress.step(&format!("intrinsics: RMS {:.3} px", camera_part.calibration.rms_px));
 
     let samples = assemble_samples(&layout.target_board, &intrinsics, &poses, &names, load, &silent, cancel)?;
     let robot_part = solve_robot(
@@ -156,7 +153,7 @@ pub fn calibrate_cell(
         robot_part.calibration.rms_translation_mm, robot_part.calibration.rms_rotation_deg
     ));
 
-    let mat_view = gray(&world.capture(&lit(&dark, WORKING_LIGHT), 200)?)?;
+    let mat_view = gray(&next_frame(camera)?)?;
     let table = fit_table_to_board(
         &mat_view,
         &layout.frame_board,
@@ -166,8 +163,10 @@ pub fn calibrate_cell(
 
     let pattern = ProjectorPattern::new(layout.projector_size[0], layout.projector_size[1])?;
     show(overlay, pattern.scene(&pattern.render()?)?)?;
-    let pattern_frame = projector.frame()?;
-    let pattern_view = gray(&world.capture(&lit(&pattern_frame, DIMMED), 300)?)?;
+    world.set_room_light(DIMMED);
+    let pattern_frame = next_frame(camera);
+    world.set_room_light(WORKING_LIGHT);
+    let pattern_view = gray(&pattern_frame?)?;
     show(overlay, Scene::default())?;
     let raw = detect_pattern_pairs(&pattern_view, &pattern)?;
     let pairs = undistorted_pairs(&raw, &intrinsics)?;
@@ -181,7 +180,7 @@ pub fn calibrate_cell(
     progress.step(&format!("projector: {:.3} px RMS", estimate.rms_px));
 
     let file = CalibrationFile {
-        camera: Some(camera.calibration),
+        camera: Some(camera_part.calibration),
         table: Some(table.calibration),
         projector: Some(projector_part),
         robot: Some(robot_part.calibration),
@@ -191,13 +190,14 @@ pub fn calibrate_cell(
     Ok(CalibrationRun { file, check })
 }
 
-/// The room at `ambient` light with the projector casting `frame`.
-fn lit(frame: &Mat, ambient: f64) -> Lighting<'_> {
-    Lighting {
-        ambient,
-        projector_bgra: Some(frame),
-        projector_gain: PROJECTOR_GAIN,
-    }
+/// The camera's next frame; a source with no more frames is an error.
+pub fn next_frame(camera: &mut dyn FrameSource) -> Result<Mat, WorkcellError> {
+    camera.grab()?.ok_or_else(|| {
+        WorkcellError::Vision(folio_vision::VisionError::FrameSource {
+            source_name: camera.describe(),
+            problem: "gave no more frames".into(),
+        })
+    })
 }
 
 /// Sends `scene` and waits until the projector has drawn it.

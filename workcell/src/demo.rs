@@ -5,8 +5,8 @@
 //! camera; in automatic mode a placement outside tolerance is corrected once by the robot.
 //! Every placement is also measured against the world's truth, which the pipeline never sees.
 
-use crate::calibrate::{calibrate_cell, CalibrationCheck};
-use crate::camera::Lighting;
+use crate::calibrate::{calibrate_cell, next_frame, CalibrationCheck};
+use crate::camera_source::WorkcellCamera;
 use crate::cell_map::CellMap;
 use crate::check::{changed_fragment, placement_error};
 use crate::guidance::{guidance_scene, Guided};
@@ -173,21 +173,17 @@ pub fn run_demo(
     let mut projector = HeadlessProjector::start(&projector_binary()?, scratch.path(), layout.projector_size)?;
     let mut overlay = OverlayClient::connect(projector.socket(), "folio demo")
         .map_err(|e| WorkcellError::Projector(e.to_string()))?;
+    let mut camera = WorkcellCamera::new(&world, projector.frame_file().to_owned(), settings.seed);
     progress.say("calibrating the cell from its camera");
-    let calibration = calibrate_cell(&world, &mut projector, &mut overlay, &Progress::silent(), cancel)?;
+    let calibration = calibrate_cell(&world, &mut camera, &mut overlay, &Progress::silent(), cancel)?;
     let file = calibration.file;
     file.save(&out.join("calibration.json"))
         .map_err(|e| WorkcellError::Invalid(e.to_string()))?;
     let map = CellMap::new(&file)?;
 
     world.lay_out();
-    let dark = show(&mut overlay, &mut projector, Scene::default())?;
-    let lighting = |frame| Lighting {
-        ambient: 1.0,
-        projector_bgra: Some(frame),
-        projector_gain: crate::calibrate::PROJECTOR_GAIN,
-    };
-    let first = world.capture(&lighting(&dark), 1000)?;
+    show(&mut overlay, &mut projector, Scene::default())?;
+    let first = next_frame(&mut camera)?;
     save(&out.join("camera-start.png"), &first)?;
 
     progress.say("segmenting the detection area");
@@ -220,7 +216,7 @@ pub fn run_demo(
             ));
             continue;
         };
-        let before = world.capture(&lighting(&dark), 2000 + placements.len() as u64)?;
+        let before = next_frame(&mut camera)?;
         let guided = Guided {
             selected: &next.record,
             template_t_frame: &next.template_t_frame,
@@ -244,7 +240,7 @@ pub fn run_demo(
             }
         };
         show(&mut overlay, &mut projector, Scene::default())?;
-        let after = world.capture(&lighting(&dark), 3000 + placements.len() as u64)?;
+        let after = next_frame(&mut camera)?;
         let mut measured = measure(&after, &before, reconstruction, method.as_ref(), &template, &map, &area)?;
         let mut corrected = false;
         let out_of_tolerance = measured
@@ -253,7 +249,7 @@ pub fn run_demo(
         if settings.mode == Mode::Automatic && out_of_tolerance {
             if let Some((record, pose, _)) = &measured {
                 robot_place(&mut cell, &file, &area, record, pose, &layout)?;
-                let again = world.capture(&lighting(&dark), 4000 + placements.len() as u64)?;
+                let again = next_frame(&mut camera)?;
                 measured = measure(&again, &before, reconstruction, method.as_ref(), &template, &map, &area)?;
                 corrected = true;
             }
@@ -286,7 +282,7 @@ pub fn run_demo(
             corrected,
         });
     }
-    let last = world.capture(&lighting(&dark), 9000)?;
+    let last = next_frame(&mut camera)?;
     save(
         &out.join("camera-reconstruction.png"),
         &Mat::roi(&last, reconstruction)?.try_clone()?,

@@ -15,10 +15,12 @@
 //! | `guidance` | the projector's guidance: boxes and numbers, the target outline and its arrow |
 //! | `check` | the placement check by camera: the change a placement makes, located again |
 //! | `demo` | a whole reconstruction: calibrate, segment, locate, guide, place, check |
+//! | `camera_source` | the world's camera behind the frame-source trait |
 //! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
 
 pub mod calibrate;
 pub mod camera;
+pub mod camera_source;
 pub mod cell_map;
 pub mod check;
 pub mod demo;

@@ -89,19 +89,31 @@ impl HeadlessProjector {
         &self.socket
     }
 
-    /// The last frame drawn, BGRA; an error names the file when the projector has died or
-    /// the frame cannot be read.
+    /// The last frame drawn, BGRA; an error when the projector has died or the frame cannot
+    /// be read.
     pub fn frame(&mut self) -> Result<Mat, WorkcellError> {
         if let Ok(Some(status)) = self.child.try_wait() {
             return Err(WorkcellError::Projector(format!("the projector has exited ({status})")));
         }
-        let path = self.frame.to_string_lossy().into_owned();
-        let image = imgcodecs::imread(&path, imgcodecs::IMREAD_UNCHANGED)?;
-        if image.empty() || image.channels() != 4 {
-            return Err(WorkcellError::Projector(format!("{path} is not an RGBA frame")));
-        }
-        Ok(image)
+        read_frame(&self.frame)
     }
+
+    /// The file each frame replaces.
+    pub fn frame_file(&self) -> &Path {
+        &self.frame
+    }
+}
+
+/// The projector frame in `path`, BGRA; an error names the file.
+pub fn read_frame(path: &Path) -> Result<Mat, WorkcellError> {
+    let image = imgcodecs::imread(path, imgcodecs::IMREAD_UNCHANGED)?;
+    if image.empty() || image.channels() != 4 {
+        return Err(WorkcellError::Projector(format!(
+            "{} is not an RGBA frame",
+            path.display()
+        )));
+    }
+    Ok(image)
 }
 
 impl Drop for HeadlessProjector {

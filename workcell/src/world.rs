@@ -8,7 +8,7 @@
 //! metres.
 
 use crate::camera::{on_table, Layer, Lighting, SimCamera};
-use crate::layout::{CellLayout, TableRect};
+use crate::layout::CellLayout;
 use crate::page::{tear_page, PagePiece};
 use crate::scatter::scatter;
 use crate::table_mat::draw_target;
@@ -22,7 +22,7 @@ use nalgebra::{Matrix3, Point2, Point3, Vector3};
 use opencv::core::Mat;
 use opencv::prelude::*;
 use std::net::IpAddr;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 /// How long connecting to the simulator's dashboard may take.
@@ -76,6 +76,8 @@ pub struct World {
     scattered: Vec<[f64; 3]>,
     target: (Mat, Matrix3<f64>),
     target_mounted: AtomicBool,
+    /// The room's lamps as a share of the working light (`f64` bits).
+    room_light: AtomicU64,
 }
 
 impl World {
@@ -102,6 +104,7 @@ impl World {
             camera: SimCamera::new(&layout, settings.seed)?,
             target: draw_target(&layout.target_board)?,
             target_mounted: AtomicBool::new(false),
+            room_light: AtomicU64::new(1f64.to_bits()),
             layout,
             page: page.try_clone()?,
             metres_per_page_px,
@@ -128,6 +131,16 @@ impl World {
     /// Mounts (true) or takes off (false) the calibration target on the tool.
     pub fn mount_target(&self, mounted: bool) {
         self.target_mounted.store(mounted, Ordering::SeqCst);
+    }
+
+    /// Dims (below 1) or restores (1) the room's lamps.
+    pub fn set_room_light(&self, share: f64) {
+        self.room_light.store(share.clamp(0.0, 1.0).to_bits(), Ordering::SeqCst);
+    }
+
+    /// The room's lamps as a share of the working light.
+    pub fn room_light(&self) -> f64 {
+        f64::from_bits(self.room_light.load(Ordering::SeqCst))
     }
 
     /// The TCP in the base frame, as the simulator has it now.
@@ -278,11 +291,6 @@ impl World {
             });
         }
         Ok(self.camera.capture(&layers, lighting, seed)?)
-    }
-
-    /// The detection area's table rectangle.
-    pub fn detection_area(&self) -> TableRect {
-        self.layout.detection_area
     }
 }
 
