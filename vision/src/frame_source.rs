@@ -189,6 +189,16 @@ mod tests {
     use super::*;
     use opencv::core::{Scalar, Size, CV_8UC3};
 
+    /// The next frame's top-left blue value.
+    fn first_blue(source: &mut dyn FrameSource) -> u8 {
+        source
+            .grab()
+            .unwrap()
+            .unwrap()
+            .at_2d::<opencv::core::Vec3b>(0, 0)
+            .unwrap()[0]
+    }
+
     fn write_frame(path: &Path, value: f64) {
         let image = Mat::new_rows_cols_with_default(40, 60, CV_8UC3, Scalar::all(value)).unwrap();
         assert!(opencv::imgcodecs::imwrite(path, &image, &opencv::core::Vector::new()).unwrap());
@@ -214,15 +224,7 @@ mod tests {
             20,
             "the frame given stays"
         );
-        assert_eq!(
-            source
-                .grab()
-                .unwrap()
-                .unwrap()
-                .at_2d::<opencv::core::Vec3b>(0, 0)
-                .unwrap()[0],
-            40
-        );
+        assert_eq!(first_blue(&mut source), 40);
         assert!(source.grab().unwrap().is_none());
     }
 
@@ -271,25 +273,9 @@ mod tests {
         let path = dir.path().join("table.png");
         write_frame(&path, 10.0);
         let mut source = StillImage::new(&path);
-        assert_eq!(
-            source
-                .grab()
-                .unwrap()
-                .unwrap()
-                .at_2d::<opencv::core::Vec3b>(0, 0)
-                .unwrap()[0],
-            10
-        );
+        assert_eq!(first_blue(&mut source), 10);
         write_frame(&path, 30.0);
-        assert_eq!(
-            source
-                .grab()
-                .unwrap()
-                .unwrap()
-                .at_2d::<opencv::core::Vec3b>(0, 0)
-                .unwrap()[0],
-            30
-        );
+        assert_eq!(first_blue(&mut source), 30);
         std::fs::remove_file(&path).unwrap();
         assert!(source.grab().unwrap_err().to_string().contains("table.png"));
     }
