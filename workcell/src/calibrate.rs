@@ -7,10 +7,11 @@
 //! 3. The projector shows its pattern in a dimmed room; the camera's corners, undistorted
 //!    with the intrinsics just found, give the camera → projector homography.
 
-use crate::layout::{transfer, CellLayout};
+use crate::layout::CellLayout;
 use crate::world::World;
 use crate::WorkcellError;
 use folio_calib::handeye::HandEyeParams;
+use folio_calib::homography::transfer;
 use folio_calib::homography::HomographyParams;
 use folio_calib::parts::camera::calibrate_camera;
 use folio_calib::parts::projector::{projector_part, solve_projector, undistorted_pairs};
@@ -291,7 +292,6 @@ pub fn check_against_truth(
     let found = &camera.intrinsics;
     let focal_error_pct = 100.0 * ((found.fx - truth.fx).abs() / truth.fx).max((found.fy - truth.fy).abs() / truth.fy);
 
-    let ideal_h_projector = layout.ideal_h_projector();
     let [pw, ph] = layout.projector_size.map(f64::from);
     let mut errors = Vec::new();
     for row in 0..=12 {
@@ -300,9 +300,9 @@ pub fn check_against_truth(
                 (pw - 1.0) * f64::from(column) / 20.0,
                 (ph - 1.0) * f64::from(row) / 12.0,
             );
-            let ideal = transfer(&ideal_h_projector, p);
-            let ray = Vector3::new((ideal.x - truth.cx) / truth.fx, (ideal.y - truth.cy) / truth.fy, 1.0);
-            let Some(seen) = truth.project(&ray) else { continue };
+            let Some(seen) = layout.true_pixel_of_table(transfer(&layout.table_h_projector, &p)) else {
+                continue;
+            };
             let inside =
                 (0.0..f64::from(truth.width)).contains(&seen.x) && (0.0..f64::from(truth.height)).contains(&seen.y);
             if !inside {

@@ -8,9 +8,10 @@
 //! (ambient fall-off plus the projector frame warped through the true camera–projector
 //! mapping). The lens's distortion is applied last, by remapping, then the noise.
 
-use crate::layout::{plane_homography, transfer, CellLayout};
+use crate::layout::{plane_homography, CellLayout};
 use crate::table_mat::draw_table;
 use folio_calib::camera_view::distortion_maps;
+use folio_calib::homography::transfer;
 use folio_calib::CalibError;
 use nalgebra::{Matrix3, Point2};
 use opencv::core::{self, Mat, Rect, Scalar, Size, CV_32FC1, CV_32FC3, CV_32FC4, CV_8UC3};
@@ -180,7 +181,7 @@ impl SimCamera {
             (f64::from(w), f64::from(h)),
             (0.0, f64::from(h)),
         ]
-        .map(|(x, y)| transfer(&layer.ideal_h_layer, Point2::new(x - 0.5, y - 0.5)));
+        .map(|(x, y)| transfer(&layer.ideal_h_layer, &Point2::new(x - 0.5, y - 0.5)));
         let margin = (SHADOW_OFFSET_PX + 4.0 * SHADOW_BLUR_PX).ceil();
         let (min_x, max_x) = corners.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
             (lo.min(p.x), hi.max(p.x))

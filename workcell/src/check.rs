@@ -8,8 +8,9 @@ use crate::cell_map::CellMap;
 use crate::WorkcellError;
 use folio_core::placement::PlacementError;
 use folio_core::reconstruction::ReconstructionArea;
-use folio_core::{FragmentRecord, Similarity2};
+use folio_core::Similarity2;
 use folio_vision::segment::instances::fragment_from_mask;
+use folio_vision::segment::SegmentedFragment;
 use nalgebra::{Point2, Vector2};
 use opencv::core::{self, Mat, Point, Rect, Scalar, Size, CV_32SC1, CV_8UC1};
 use opencv::imgproc;
@@ -21,24 +22,9 @@ const CHANGE_LEVELS: f64 = 18.0;
 /// Frame pixels along the template's x axis between the two points that give the angle.
 const ANGLE_BASELINE_PX: f64 = 60.0;
 
-/// Where the camera found a placed fragment and how far it is from its target.
-#[derive(Debug, Clone)]
-pub struct MeasuredPlacement {
-    /// The placed fragment as the frame after shows it.
-    pub record: FragmentRecord,
-    /// Its mask over `record.bbox`.
-    pub mask: Mat,
-    /// The error against the reconstruction area.
-    pub error: PlacementError,
-}
-
 /// The region of `after` that differs from `before` inside `region` (frame pixels): the
 /// largest changed part, holes filled. `None` when nothing changed.
-pub fn changed_fragment(
-    before: &Mat,
-    after: &Mat,
-    region: Rect,
-) -> Result<Option<(FragmentRecord, Mat)>, WorkcellError> {
+pub fn changed_fragment(before: &Mat, after: &Mat, region: Rect) -> Result<Option<SegmentedFragment>, WorkcellError> {
     let gray = |image: &Mat| -> Result<Mat, WorkcellError> {
         let mut gray = Mat::default();
         imgproc::cvt_color(&Mat::roi(image, region)?, &mut gray, imgproc::COLOR_BGR2GRAY, 0)?;
@@ -88,8 +74,7 @@ pub fn changed_fragment(
     }
     let filled = fill_holes(&mask)?;
     let in_frame = Rect::new(region.x + bbox.x, region.y + bbox.y, bbox.width, bbox.height);
-    let fragment = fragment_from_mask(filled, in_frame)?;
-    Ok(Some((fragment.record, fragment.mask)))
+    Ok(Some(fragment_from_mask(filled, in_frame)?))
 }
 
 /// `mask` with every hole (background not connected to its border) filled.

@@ -28,7 +28,7 @@ use folio_vision::cache::FeatureCache;
 use folio_vision::locate_batch::{locate_batch, FragmentSource};
 use folio_vision::onnx::ModelStore;
 use folio_vision::segment::instances::fragment_from_mask;
-use folio_vision::segment::{SegmentMethod, Segmenter};
+use folio_vision::segment::{SegmentMethod, SegmentedFragment, Segmenter};
 use folio_vision::{method_by_name, FragmentImage, Matcher, Template};
 use nalgebra::Point2;
 use opencv::core::{self, Mat, Rect, Size, Vector};
@@ -403,7 +403,7 @@ fn reconstruction_area(
 }
 
 /// The fragments found in `region` of `frame`, numbered top to bottom, in frame pixels.
-fn segment_region(frame: &Mat, region: Rect, threads: usize) -> Result<Vec<(FragmentRecord, Mat)>, WorkcellError> {
+fn segment_region(frame: &Mat, region: Rect, threads: usize) -> Result<Vec<SegmentedFragment>, WorkcellError> {
     let store = ModelStore::in_user_cache_dir();
     let mut segmenter = Segmenter::new(SegmentMethod::Classical, &store, threads)?;
     let crop = Mat::roi(frame, region)?.try_clone()?;
@@ -414,16 +414,17 @@ fn segment_region(frame: &Mat, region: Rect, threads: usize) -> Result<Vec<(Frag
         let mut placed = fragment_from_mask(fragment.mask, Rect::new(region.x + x, region.y + y, w, h))?;
         placed.record.index = fragment.record.index;
         placed.record.source = "camera frame".into();
-        fragments.push((placed.record, placed.mask));
+        fragments.push(placed);
     }
     Ok(fragments)
 }
 
 /// The BGRA cut-out of a fragment of `frame`, enlarged by [`TEMPLATE_OVERSAMPLING`], and the
 /// map from frame pixels to it.
-fn enlarged_cutout(frame: &Mat, record: &FragmentRecord, mask: &Mat) -> Result<(Mat, Similarity2), WorkcellError> {
-    let [x, y, w, h] = record.bbox;
-    let cutout = cutout_bgra(frame, Rect::new(x, y, w, h), mask)?;
+fn enlarged_cutout(frame: &Mat, fragment: &SegmentedFragment) -> Result<(Mat, Similarity2), WorkcellError> {
+    let record = &fragment.record;
+    let [_, _, w, h] = record.bbox;
+    let cutout = fragment.cutout(frame)?;
     let size = Size::new(
         (f64::from(w) * TEMPLATE_OVERSAMPLING).round() as i32,
         (f64::from(h) * TEMPLATE_OVERSAMPLING).round() as i32,
@@ -440,27 +441,26 @@ fn locate_all(
     method: &dyn Matcher,
     template: &Template,
     frame: &Mat,
-    fragments: &[(FragmentRecord, Mat)],
+    fragments: &[SegmentedFragment],
     progress: &Progress,
     cancel: &CancelToken,
 ) -> Result<Vec<Pending>, WorkcellError> {
     let mut maps = Vec::new();
     let mut sources = Vec::new();
-    for (record, mask) in fragments {
-        let (enlarged, enlarged_t_frame) = enlarged_cutout(frame, record, mask)?;
-        let image = FragmentImage::from_bgra(&format!("fragment {}", record.index), &enlarged)?;
+    for fragment in fragments {
+        let (enlarged, enlarged_t_frame) = enlarged_cutout(frame, fragment)?;
+        let image = FragmentImage::from_bgra(&format!("fragment {}", fragment.record.index), &enlarged)?;
         maps.push(enlarged_t_frame);
         sources.push(FragmentSource::Image(image));
     }
     let batch = locate_batch(method, template, &FeatureCache::disabled(), sources, progress, cancel)?;
     let mut located = Vec::new();
-    for ((outcome, (record, mask)), enlarged_t_frame) in batch.outcomes.into_iter().zip(fragments).zip(maps) {
+    for ((outcome, fragment), enlarged_t_frame) in batch.outcomes.into_iter().zip(fragments).zip(maps) {
         match outcome.located {
             Ok(Some(found)) => {
-                let [x, y, w, h] = record.bbox;
                 located.push(Pending {
-                    record: record.clone(),
-                    cutout: cutout_bgra(frame, Rect::new(x, y, w, h), mask)?,
+                    record: fragment.record.clone(),
+                    cutout: fragment.cutout(frame)?,
                     template_t_frame: found.pose.then_after(&enlarged_t_frame),
                 });
             }
@@ -469,18 +469,6 @@ fn locate_all(
         }
     }
     Ok(located)
-}
-
-/// `bbox` of `frame` as BGRA with `mask` for its alpha.
-fn cutout_bgra(frame: &Mat, bbox: Rect, mask: &Mat) -> Result<Mat, WorkcellError> {
-    let mut bgra = Mat::default();
-    imgproc::cvt_color(&Mat::roi(frame, bbox)?, &mut bgra, imgproc::COLOR_BGR2BGRA, 0)?;
-    let mut channels = Vector::<Mat>::new();
-    core::split(&bgra, &mut channels)?;
-    channels.set(3, mask.clone())?;
-    let mut cutout = Mat::default();
-    core::merge(&channels, &mut cutout)?;
-    Ok(cutout)
 }
 
 /// Where the fragment placed between `before` and `after` lies, located again, and its
@@ -494,10 +482,10 @@ fn measure(
     map: &CellMap,
     area: &ReconstructionArea,
 ) -> Result<Option<(FragmentRecord, Similarity2, PlacementError)>, WorkcellError> {
-    let Some((record, mask)) = changed_fragment(before, after, region)? else {
+    let Some(placed) = changed_fragment(before, after, region)? else {
         return Ok(None);
     };
-    let (enlarged, enlarged_t_frame) = enlarged_cutout(after, &record, &mask)?;
+    let (enlarged, enlarged_t_frame) = enlarged_cutout(after, &placed)?;
     let image = FragmentImage::from_bgra("placed fragment", &enlarged)?;
     let batch = locate_batch(
         method,
@@ -511,8 +499,8 @@ fn measure(
         return Ok(None);
     };
     let pose = found.pose.then_after(&enlarged_t_frame);
-    let error = placement_error(map, area, &pose, record.centroid_point())?;
-    Ok(Some((record, pose, error)))
+    let error = placement_error(map, area, &pose, placed.record.centroid_point())?;
+    Ok(Some((placed.record, pose, error)))
 }
 
 /// The robot's pick of `record` (located at `template_t_frame`) and place at its target.
@@ -547,7 +535,7 @@ fn hand_place(
     let centroid = world.pieces.get(piece).ok_or_else(gone)?.centroid_px;
     let along = centroid + nalgebra::Vector2::new(50.0, 0.0);
     let shown = |p: Point2<f64>| -> Result<Point2<f64>, WorkcellError> {
-        let pixel = world.true_pixel_of_table(lies.apply(p)).ok_or_else(gone)?;
+        let pixel = world.layout.true_pixel_of_table(lies.apply(p)).ok_or_else(gone)?;
         Ok(area.table_t_template.apply(template_t_frame.apply(pixel)))
     };
     let (a, b) = (shown(centroid)?, shown(along)?);

@@ -8,7 +8,7 @@
 //! reconstruction area on the right, the robot's base past the far edge between them.
 
 use folio_calib::board::BoardSpec;
-use folio_calib::homography::direct_linear_transform;
+use folio_calib::homography::{direct_linear_transform, transfer};
 use folio_calib::CalibError;
 use folio_core::{CameraIntrinsics, Rigid3};
 use nalgebra::{Matrix3, Point2, Rotation3, Vector3};
@@ -189,6 +189,17 @@ impl CellLayout {
         self.ideal_h_table() * self.table_h_projector
     }
 
+    /// The camera pixel, lens distortion included, that sees table point `p`.
+    pub fn true_pixel_of_table(&self, p: Point2<f64>) -> Option<Point2<f64>> {
+        let camera = &self.camera;
+        let ideal = transfer(&self.ideal_h_table(), &p);
+        camera.project(&Vector3::new(
+            (ideal.x - camera.cx) / camera.fx,
+            (ideal.y - camera.cy) / camera.fy,
+            1.0,
+        ))
+    }
+
     /// The base frame in the table frame.
     pub fn table_t_base(&self) -> Rigid3 {
         self.base_t_table.inverse()
@@ -211,12 +222,6 @@ fn quad_homography(frame: [f64; 2], quad: [[f64; 2]; 4]) -> Result<Matrix3<f64>,
     direct_linear_transform(&points(from), &points(quad))
 }
 
-/// `h · p` in inhomogeneous coordinates.
-pub fn transfer(h: &Matrix3<f64>, p: Point2<f64>) -> Point2<f64> {
-    let q = h * Vector3::new(p.x, p.y, 1.0);
-    Point2::new(q.x / q.z, q.y / q.z)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,14 +229,14 @@ mod tests {
     #[test]
     fn the_projector_covers_the_felt_and_the_camera_sees_the_whole_mat() {
         let layout = CellLayout::standard().unwrap();
-        let corner = transfer(&layout.table_h_projector, Point2::new(1919.0, 1079.0));
+        let corner = transfer(&layout.table_h_projector, &Point2::new(1919.0, 1079.0));
         assert!((corner.x - (layout.felt.max[0] + 0.003)).abs() < 1e-9, "{corner}");
         let mat = TableRect {
             min: [0.0, 0.0],
             max: [0.65, 0.40],
         };
         for p in mat.corners() {
-            let seen = transfer(&layout.ideal_h_table(), p);
+            let seen = transfer(&layout.ideal_h_table(), &p);
             assert!(
                 (20.0..1900.0).contains(&seen.x) && (20.0..1060.0).contains(&seen.y),
                 "mat corner {p} at {seen}"

@@ -183,14 +183,9 @@ impl World {
     /// The piece lying under camera pixel `pixel`, by the truth: the one whose centroid is
     /// nearest the table point the pixel sees, within 4 cm.
     pub fn piece_under_pixel(&self, pixel: Point2<f64>) -> Option<usize> {
-        let camera = &self.layout.camera;
-        let normalised = camera.undistort_pixel(pixel).ok()?;
-        let ideal = Point2::new(
-            camera.fx * normalised.x + camera.cx,
-            camera.fy * normalised.y + camera.cy,
-        );
+        let ideal = self.layout.camera.pinhole_pixel(pixel).ok()?;
         let table_h_ideal = self.layout.ideal_h_table().try_inverse()?;
-        let seen = crate::layout::transfer(&table_h_ideal, ideal);
+        let seen = folio_calib::homography::transfer(&table_h_ideal, &ideal);
         (0..self.pieces.len())
             .filter_map(|k| {
                 let (pose, height) = self.table_h_piece(k)?;
@@ -200,17 +195,6 @@ impl World {
             .filter(|&(_, distance)| distance < 0.04)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k)
-    }
-
-    /// The camera pixel (with the lens's distortion) that sees table point `p`, by the truth.
-    pub fn true_pixel_of_table(&self, p: Point2<f64>) -> Option<Point2<f64>> {
-        let camera = &self.layout.camera;
-        let ideal = crate::layout::transfer(&self.layout.ideal_h_table(), p);
-        camera.project(&Vector3::new(
-            (ideal.x - camera.cx) / camera.fx,
-            (ideal.y - camera.cy) / camera.fy,
-            1.0,
-        ))
     }
 
     /// Puts piece `k` down by hand with its centroid at `centre` (table metres), its picture's
