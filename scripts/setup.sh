@@ -3,14 +3,17 @@
 # for building against OpenCV (and Python's OpenCV for the comparison script), Mesa's Vulkan
 # software rasteriser (lavapipe) for the projector's renderer where there is no GPU, the X
 # libraries its window needs with Xvfb and xwd for the window test, jq for the speed
-# benchmark's summary, a Python virtual environment with UR's third-party client `ur_rtde` (the
-# simulated robot controller is tested against it), and a Rust toolchain check. Quick once done: it only asks apt and pip when
-# something is missing.
+# benchmark's summary, aravis for GigE Vision and USB3 Vision cameras (with libusb's headers,
+# which its pkg-config file asks for, and its tools, whose fake GigE Vision camera the GenICam
+# source is tested against), a Python virtual environment with UR's third-party client
+# `ur_rtde` (the simulated robot controller is tested against it), and a Rust toolchain check.
+# Quick once done: it only asks apt and pip when something is missing.
 set -euo pipefail
 
 packages=(pkg-config libopencv-dev libopencv-contrib-dev clang libclang-dev python3-opencv python3-numpy
     mesa-vulkan-drivers libvulkan1
     xvfb xauth x11-apps libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0
+    libaravis-dev libusb-1.0-0-dev aravis-tools
     python3-venv python3-torch python3-torchvision python3-scipy python3-yaml jq time)
 
 missing=()

@@ -1,6 +1,6 @@
 //! Camera frames from whatever gives them, behind one trait, so that the pipeline runs the same
-//! on recorded frames, on USB cameras and video through OpenCV's videoio, and on the virtual
-//! workcell's camera (and, once its source exists, on GigE Vision cameras).
+//! on recorded frames, on USB cameras and video through OpenCV's videoio, on GigE Vision and
+//! USB3 Vision cameras through aravis ([`GenicamCamera`]), and on the virtual workcell's camera.
 //!
 //! A source gives BGR frames one at a time. `Ok(None)` means it has no more (a folder at its
 //! end); an error names the source and what went wrong, and the frames given before it stay as
@@ -12,6 +12,9 @@ use opencv::core::Mat;
 use opencv::prelude::*;
 use opencv::videoio;
 use std::path::{Path, PathBuf};
+
+mod genicam;
+pub use genicam::{discover_genicam, GenicamCamera, GenicamDevice, DEFAULT_FRAME_TIMEOUT};
 
 /// File endings read as frames in a folder.
 const FRAME_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "tif", "tiff", "bmp", "webp"];
