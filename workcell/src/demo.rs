@@ -49,7 +49,7 @@ pub const CORRECT_MM: f64 = 1.0;
 pub const CORRECT_DEG: f64 = 1.0;
 
 /// The page's longer side in the world's pictures of it, pixels.
-const WORLD_PAGE_PX: i32 = 1200;
+pub const WORLD_PAGE_PX: i32 = 1200;
 
 /// Template pixels per camera pixel on the table, and the cut-outs' enlargement to match.
 const TEMPLATE_OVERSAMPLING: f64 = 2.0;
@@ -327,7 +327,7 @@ fn save(path: &Path, image: &Mat) -> Result<(), WorkcellError> {
 }
 
 /// `image` resized so that its longer side is `longest` pixels.
-fn resized(image: &Mat, longest: i32) -> Result<Mat, WorkcellError> {
+pub fn resized(image: &Mat, longest: i32) -> Result<Mat, WorkcellError> {
     let factor = f64::from(longest) / f64::from(image.cols().max(image.rows()).max(1));
     let size = Size::new(
         (f64::from(image.cols()) * factor).round().max(1.0) as i32,

@@ -9,6 +9,9 @@ pub enum WorkcellError {
     /// The simulated robot or a robot client failed.
     #[error("robot: {0}")]
     Robot(String),
+    /// A `folio-workcell` process could not be reached or refused a request.
+    #[error("{0}")]
+    Cell(String),
     /// The headless projector failed.
     #[error("projector: {0}")]
     Projector(String),

@@ -17,11 +17,18 @@
 //! | `demo` | a whole reconstruction: calibrate, segment, locate, guide, place, check |
 //! | `camera_source` | the world's camera behind the frame-source trait |
 //! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
+//! | `cell_protocol` | the `folio-workcell` process's cell port: requests, replies, the truth |
+//! | `cell_server` | the cell port served over a world |
+//! | `remote_cell` | a client of the cell port: its camera as a frame source, the person's hands |
+//! | `cell_config` | the process's TOML configuration |
 
 pub mod calibrate;
 pub mod camera;
 pub mod camera_source;
+pub mod cell_config;
 pub mod cell_map;
+pub mod cell_protocol;
+pub mod cell_server;
 pub mod check;
 pub mod demo;
 mod error;
@@ -29,6 +36,7 @@ pub mod guidance;
 pub mod layout;
 pub mod page;
 pub mod projector_link;
+pub mod remote_cell;
 pub mod scatter;
 pub mod table_mat;
 pub mod world;

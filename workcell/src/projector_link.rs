@@ -49,8 +49,18 @@ impl HeadlessProjector {
     /// Starts `binary` headless at `size`, its socket and frame in `dir`, and waits for its
     /// first frame.
     pub fn start(binary: &Path, dir: &Path, size: [u32; 2]) -> Result<Self, WorkcellError> {
-        let socket = dir.join("projector.sock");
-        let frame = dir.join("projector-frame.png");
+        Self::start_at(
+            binary,
+            &dir.join("projector.sock"),
+            &dir.join("projector-frame.png"),
+            size,
+        )
+    }
+
+    /// Starts `binary` headless at `size` on the overlay socket `socket`, writing its frames
+    /// to `frame`, and waits for its first frame.
+    pub fn start_at(binary: &Path, socket: &Path, frame: &Path, size: [u32; 2]) -> Result<Self, WorkcellError> {
+        let (socket, frame) = (socket.to_owned(), frame.to_owned());
         let _ = std::fs::remove_file(&frame);
         let child = Command::new(binary)
             .arg("--headless")

@@ -8,6 +8,7 @@
 //! metres.
 
 use crate::camera::{on_table, Layer, Lighting, SimCamera};
+use crate::cell_protocol::{CellTruth, PieceTruth};
 use crate::layout::CellLayout;
 use crate::page::{tear_page, PagePiece};
 use crate::scatter::scatter;
@@ -195,6 +196,34 @@ impl World {
             .filter(|&(_, distance)| distance < 0.04)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k)
+    }
+
+    /// The piece the gripper holds, if any.
+    pub fn held_piece(&self) -> Option<usize> {
+        self.sim.runner.shared().lock().gripper.held()
+    }
+
+    /// Where every piece lies and belongs, by the truth (for scoring).
+    pub fn truth(&self) -> CellTruth {
+        let pieces = self
+            .pieces
+            .iter()
+            .enumerate()
+            .filter_map(|(k, piece)| {
+                let (table_t_piece, height_m) = self.table_h_piece(k)?;
+                Some(PieceTruth {
+                    page_t_piece: piece.page_t_piece,
+                    table_t_piece,
+                    centroid_px: [piece.centroid_px.x, piece.centroid_px.y],
+                    height_m,
+                })
+            })
+            .collect();
+        CellTruth {
+            page_px: [self.page.cols(), self.page.rows()].map(|n| u32::try_from(n).unwrap_or(0)),
+            metres_per_page_px: self.metres_per_page_px,
+            pieces,
+        }
     }
 
     /// Puts piece `k` down by hand with its centroid at `centre` (table metres), its picture's
