@@ -433,7 +433,7 @@ fn calibrate_views(detector: &CharucoDetector, views: &[&View], size: Size) -> R
     let (mut camera_matrix, mut distortion) = (Mat::default(), Mat::default());
     let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
     let (mut std_intrinsics, mut std_extrinsics, mut per_view) = (Mat::default(), Mat::default(), Mat::default());
-    let rms = aruco::calibrate_camera_charuco_extended_def(
+    let rms = aruco::calibrate_camera_charuco_extended(
         &corners,
         &ids,
         &detector.board,
@@ -445,6 +445,11 @@ fn calibrate_views(detector: &CharucoDetector, views: &[&View], size: Size) -> R
         &mut std_intrinsics,
         &mut std_extrinsics,
         &mut per_view,
+        std::env::var("FOLIO_CALIB_FLAGS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0),
+        TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 30, f64::EPSILON)?,
     )?;
     let per_view_rms = (0..views.len())
         .map(|i| Ok(*per_view.at::<f64>(i32::try_from(i).unwrap_or(i32::MAX))?))

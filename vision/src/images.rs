@@ -67,6 +67,7 @@ impl Template {
 }
 
 /// A fragment to locate: its gray pixels and its mask (255 inside, 0 outside).
+#[derive(Clone)]
 pub struct FragmentImage {
     /// A name for messages: the file path, or a label.
     pub name: String,

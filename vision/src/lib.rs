@@ -15,6 +15,7 @@ pub mod methods;
 pub mod morphology;
 pub mod onnx;
 pub mod pose_fit;
+pub mod pose_polish;
 pub mod registry;
 pub mod resize;
 pub mod segment;

@@ -30,9 +30,9 @@ use folio_robot::motion::arm::Arm;
 use folio_robot::motion::limits::MotionLimits;
 use folio_robot::motion::path::{CheckedPath, Waypoint};
 use folio_vision::frame_source::FrameSource;
+use folio_vision::images::to_gray;
 use nalgebra::{Point2, Point3, Rotation3, Vector3};
 use opencv::core::Mat;
-use opencv::imgproc;
 use serde::Serialize;
 use std::collections::HashMap;
 use std::time::Duration;
@@ -125,7 +125,7 @@ pub fn calibrate_cell(
         let path = CheckedPath::new(vec![waypoint], &limits).map_err(robot)?;
         let reached = arm.move_through("calibration view", &path).map_err(robot)?;
         poses.push(UrPose(reached.tcp).to_rigid());
-        views.push(gray(&next_frame(camera)?)?);
+        views.push(to_gray(&next_frame(camera)?)?);
         progress.step(&format!("view {}", k + 1));
     }
     world.mount_target(false);
@@ -154,7 +154,7 @@ pub fn calibrate_cell(
         robot_part.calibration.rms_translation_mm, robot_part.calibration.rms_rotation_deg
     ));
 
-    let mat_view = gray(&next_frame(camera)?)?;
+    let mat_view = to_gray(&next_frame(camera)?)?;
     let table = fit_table_to_board(
         &mat_view,
         &layout.frame_board,
@@ -167,7 +167,7 @@ pub fn calibrate_cell(
     world.set_room_light(DIMMED);
     let pattern_frame = next_frame(camera);
     world.set_room_light(WORKING_LIGHT);
-    let pattern_view = gray(&pattern_frame?)?;
+    let pattern_view = to_gray(&pattern_frame?)?;
     show(overlay, Scene::default())?;
     let raw = detect_pattern_pairs(&pattern_view, &pattern)?;
     let pairs = undistorted_pairs(&raw, &intrinsics)?;
@@ -212,12 +212,6 @@ fn show(overlay: &mut OverlayClient, scene: Scene) -> Result<(), WorkcellError> 
 
 fn robot(error: impl std::fmt::Display) -> WorkcellError {
     WorkcellError::Robot(error.to_string())
-}
-
-fn gray(frame: &Mat) -> Result<Mat, WorkcellError> {
-    let mut gray = Mat::default();
-    imgproc::cvt_color(frame, &mut gray, imgproc::COLOR_BGR2GRAY, 0)?;
-    Ok(gray)
 }
 
 /// The tool poses (`base_T_tool`) that show the target to the camera, on three arcs in front

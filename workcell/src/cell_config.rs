@@ -6,6 +6,7 @@
 use crate::cell_protocol::DEFAULT_CELL_PORT;
 use crate::page::MAX_PIECES;
 use folio_eval::damage::DamageLevel;
+use folio_robot::sim::SimConfig;
 use serde::Deserialize;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::{Path, PathBuf};
@@ -73,13 +74,15 @@ pub struct RobotConfig {
 }
 
 impl Default for RobotConfig {
+    /// The simulator's own defaults: UR's ports on loopback, real time.
     fn default() -> Self {
+        let sim = SimConfig::default();
         Self {
-            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
-            dashboard_port: 29999,
-            secondary_port: 30002,
-            rtde_port: 30004,
-            time_scale: 1.0,
+            host: sim.host,
+            dashboard_port: sim.dashboard_port,
+            secondary_port: sim.secondary_port,
+            rtde_port: sim.rtde_port,
+            time_scale: sim.time_scale,
         }
     }
 }

@@ -27,6 +27,7 @@ use folio_robot::sim::Noise;
 use folio_vision::cache::FeatureCache;
 use folio_vision::locate_batch::{locate_batch, FragmentSource};
 use folio_vision::onnx::ModelStore;
+use folio_vision::pose_polish::{polish_pose, PolishParams};
 use folio_vision::segment::instances::fragment_from_mask;
 use folio_vision::segment::{SegmentMethod, SegmentedFragment, Segmenter};
 use folio_vision::{method_by_name, FragmentImage, Matcher, Template};
@@ -446,22 +447,26 @@ fn locate_all(
     cancel: &CancelToken,
 ) -> Result<Vec<Pending>, WorkcellError> {
     let mut maps = Vec::new();
+    let mut images = Vec::new();
     let mut sources = Vec::new();
     for fragment in fragments {
         let (enlarged, enlarged_t_frame) = enlarged_cutout(frame, fragment)?;
         let image = FragmentImage::from_bgra(&format!("fragment {}", fragment.record.index), &enlarged)?;
         maps.push(enlarged_t_frame);
-        sources.push(FragmentSource::Image(image));
+        sources.push(FragmentSource::Image(image.clone()));
+        images.push(image);
     }
     let batch = locate_batch(method, template, &FeatureCache::disabled(), sources, progress, cancel)?;
     let mut located = Vec::new();
-    for ((outcome, fragment), enlarged_t_frame) in batch.outcomes.into_iter().zip(fragments).zip(maps) {
+    let found_with = batch.outcomes.into_iter().zip(fragments).zip(maps).zip(&images);
+    for (((outcome, fragment), enlarged_t_frame), image) in found_with {
         match outcome.located {
             Ok(Some(found)) => {
+                let pose = polished(image, template, &found.pose)?;
                 located.push(Pending {
                     record: fragment.record.clone(),
                     cutout: fragment.cutout(frame)?,
-                    template_t_frame: found.pose.then_after(&enlarged_t_frame),
+                    template_t_frame: pose.then_after(&enlarged_t_frame),
                 });
             }
             Ok(None) => tracing::warn!("{}: not located", outcome.fragment),
@@ -491,16 +496,22 @@ fn measure(
         method,
         template,
         &FeatureCache::disabled(),
-        vec![FragmentSource::Image(image)],
+        vec![FragmentSource::Image(image.clone())],
         &Progress::silent(),
         &CancelToken::new(),
     )?;
     let Some(Ok(Some(found))) = batch.outcomes.into_iter().next().map(|outcome| outcome.located) else {
         return Ok(None);
     };
-    let pose = found.pose.then_after(&enlarged_t_frame);
+    let pose = polished(&image, template, &found.pose)?.then_after(&enlarged_t_frame);
     let error = placement_error(map, area, &pose, placed.record.centroid_point())?;
     Ok(Some((placed.record, pose, error)))
+}
+
+/// The located pose polished against the template under it, or as located where the polish
+/// is refused.
+fn polished(image: &FragmentImage, template: &Template, pose: &Similarity2) -> Result<Similarity2, WorkcellError> {
+    Ok(polish_pose(image, template, pose, &PolishParams::default())?.unwrap_or(*pose))
 }
 
 /// The robot's pick of `record` (located at `template_t_frame`) and place at its target.

@@ -161,10 +161,17 @@ impl CellLayout {
             felt,
             projector_size,
             table_h_projector,
-            target_board: BoardSpec::default(),
+            // An A4 plate of 9 × 7 squares: the larger the target in the views, the better
+            // the focal length, and the table's depth scales with its error.
+            target_board: BoardSpec {
+                squares_x: 9,
+                squares_y: 7,
+                ..BoardSpec::default()
+            },
+            // The plate's centre about 1 mm off the tool's axis, slightly turned.
             tool_t_target: Rigid3::from_rotation_vector(
                 Vector3::new(0.004, -0.003, 0.012),
-                Vector3::new(-0.1052, -0.0748, 0.0061),
+                Vector3::new(-0.1352, -0.1048, 0.0061),
             ),
             paper_thickness_m: 0.0002,
             page_long_side_m: MAX_PAGE_SIDE_M,

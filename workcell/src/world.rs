@@ -229,14 +229,12 @@ impl World {
     /// Puts piece `k` down by hand with its centroid at `centre` (table metres), its picture's
     /// x axis turned `yaw` from the table's.
     pub fn put_piece(&self, k: usize, centre: Point2<f64>, yaw: f64) {
-        let base_t_table = self.layout.base_t_table;
-        let at = base_t_table.apply(&Point3::new(centre.x, centre.y, 0.0));
-        let along = base_t_table.rotation() * Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+        let (at, base_yaw) = in_base(&self.layout, centre, yaw);
         let shared = self.sim.runner.shared();
         let mut state = shared.lock();
         if let Some(fragment) = state.gripper.fragments.get_mut(k) {
-            fragment.centre = [at.x, at.y];
-            fragment.yaw_rad = along.y.atan2(along.x);
+            fragment.centre = at;
+            fragment.yaw_rad = base_yaw;
         }
         shared.sync_gripper(&mut state);
     }
@@ -341,17 +339,24 @@ fn alpha_centroid(bgra: &Mat) -> Result<Point2<f64>, WorkcellError> {
 }
 
 /// The simulator's fragment for `piece` with its centroid at `pose` (table x, y, yaw).
-fn table_fragment(layout: &CellLayout, piece: &WorldPiece, pose: &[f64; 3], metres_per_px: f64) -> TableFragment {
+/// A pose on the table (centre in table metres, yaw from the table's x axis) as the
+/// simulator's gripper keeps it: the centre's x and y in the base frame, the yaw about its z.
+fn in_base(layout: &CellLayout, centre: Point2<f64>, yaw: f64) -> ([f64; 2], f64) {
     let base_t_table = layout.base_t_table;
-    let centre = base_t_table.apply(&Point3::new(pose[0], pose[1], 0.0));
-    let along = base_t_table.rotation() * Vector3::new(pose[2].cos(), pose[2].sin(), 0.0);
+    let at = base_t_table.apply(&Point3::new(centre.x, centre.y, 0.0));
+    let along = base_t_table.rotation() * Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+    ([at.x, at.y], along.y.atan2(along.x))
+}
+
+fn table_fragment(layout: &CellLayout, piece: &WorldPiece, pose: &[f64; 3], metres_per_px: f64) -> TableFragment {
+    let (centre, yaw_rad) = in_base(layout, Point2::new(pose[0], pose[1]), pose[2]);
     // The gripper's rectangle covers the piece around its centroid.
     let (w, h) = (f64::from(piece.bgra.cols()), f64::from(piece.bgra.rows()));
     let reach_x = piece.centroid_px.x.max(w - piece.centroid_px.x);
     let reach_y = piece.centroid_px.y.max(h - piece.centroid_px.y);
     TableFragment {
-        centre: [centre.x, centre.y],
-        yaw_rad: along.y.atan2(along.x),
+        centre,
+        yaw_rad,
         size: [2.0 * reach_x * metres_per_px, 2.0 * reach_y * metres_per_px],
         thickness: layout.paper_thickness_m,
     }

@@ -76,9 +76,7 @@ fn the_calibrated_cell_matches_the_truth() {
     assert!(check.focal_error_pct <= 0.5, "{check:?}");
     assert!(check.projector_max_px <= 0.5, "{check:?}");
     assert!(check.base_t_cam_mm <= 0.5 && check.base_t_cam_deg <= 0.1, "{check:?}");
-    // The issue asks for 0.2 mm; the plane's depth scales with the focal length's error
-    // (0.025 % of 0.85 m is 0.21 mm), and this cell reaches 0.29 mm (docs/BENCHMARKS.md).
-    assert!(check.table_plane_max_mm <= 0.35, "{check:?}");
+    assert!(check.table_plane_max_mm <= 0.2, "{check:?}");
     assert!(check.table_frame_max_mm <= 0.3, "{check:?}");
     let file = run.file;
     file.validate().unwrap();
