@@ -5,25 +5,14 @@
 
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay_client::OverlayClient;
-use folio_eval::damage::DamageLevel;
 use folio_workcell::calibrate::{calibrate_cell, CalibrationCheck};
 use folio_workcell::camera_source::WorkcellCamera;
 use folio_workcell::layout::CellLayout;
 use folio_workcell::projector_link::{projector_binary, HeadlessProjector};
 use folio_workcell::world::{World, WorldSettings};
-use opencv::core::{Mat, Scalar, CV_8UC3};
 
 fn calibrate(seed: u64) -> anyhow::Result<CalibrationCheck> {
-    let settings = WorldSettings {
-        page: Mat::new_rows_cols_with_default(800, 600, CV_8UC3, Scalar::new(225.0, 230.0, 235.0, 0.0))?,
-        pieces: 3,
-        seed,
-        damage: DamageLevel::None,
-        host: "127.0.0.1".parse()?,
-        ports: [0, 0, 0],
-        time_scale: 10.0,
-        noise: Default::default(),
-    };
+    let settings = WorldSettings::blank_page(3, seed, 10.0)?;
     let world = World::start(CellLayout::standard()?, &settings)?;
     let dir = tempfile::tempdir()?;
     let projector = HeadlessProjector::start(&projector_binary()?, dir.path(), [1920, 1080])?;

@@ -20,9 +20,9 @@ use folio_robot::dashboard::DashboardClient;
 use folio_robot::sim::gripper::TableFragment;
 use folio_robot::sim::{Noise, SimConfig, Ursim};
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
-use opencv::core::Mat;
+use opencv::core::{Mat, Scalar, CV_8UC3};
 use opencv::prelude::*;
-use std::net::IpAddr;
+use std::net::{IpAddr, Ipv4Addr};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
@@ -48,6 +48,23 @@ pub struct WorldSettings {
     pub time_scale: f64,
     /// The arm's and the gripper's imperfection.
     pub noise: Noise,
+}
+
+impl WorldSettings {
+    /// A plain page of `pieces` undamaged pieces on free loopback ports, the robot at
+    /// `time_scale`: a cell for calibration runs and tests, where the page does not matter.
+    pub fn blank_page(pieces: usize, seed: u64, time_scale: f64) -> Result<Self, WorkcellError> {
+        Ok(Self {
+            page: Mat::new_rows_cols_with_default(800, 600, CV_8UC3, Scalar::new(225.0, 230.0, 235.0, 0.0))?,
+            pieces,
+            seed,
+            damage: DamageLevel::None,
+            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            ports: [0, 0, 0],
+            time_scale,
+            noise: Noise::default(),
+        })
+    }
 }
 
 /// One piece of the page in the world.
