@@ -10,6 +10,7 @@
 use crate::layout::CellLayout;
 use crate::world::World;
 use crate::WorkcellError;
+use folio_calib::board::BoardSpec;
 use folio_calib::handeye::HandEyeParams;
 use folio_calib::homography::transfer;
 use folio_calib::homography::HomographyParams;
@@ -26,14 +27,14 @@ use folio_core::overlay_client::OverlayClient;
 use folio_core::rigid::rotation_vector;
 use folio_core::ur_pose::UrPose;
 use folio_core::{CalibrationFile, Rigid3};
-use folio_robot::motion::arm::Arm;
+use folio_robot::motion::arm::{Arm, CellAddresses};
 use folio_robot::motion::limits::MotionLimits;
 use folio_robot::motion::path::{CheckedPath, Waypoint};
 use folio_vision::frame_source::FrameSource;
 use folio_vision::images::to_gray;
 use nalgebra::{Point2, Point3, Rotation3, Vector3};
 use opencv::core::Mat;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::time::Duration;
 
@@ -88,11 +89,68 @@ pub struct CalibrationCheck {
     pub table_frame_max_mm: f64,
 }
 
-/// Calibrates `world`'s cell from the frames of `camera`, showing the pattern through
-/// `overlay` (connected to the world's projector, which takes one console at a time, so the
-/// caller keeps the one connection). One progress step per view and per part; a cancel is
-/// honoured between views. A camera that fails stops the calibration with its error; nothing
-/// is written, and the cell can be calibrated again.
+/// What calibration knows of a cell beforehand, from its drawings: the mat's and the
+/// target's boards, the projector's frame, how the target is mounted on the tool, and where
+/// the robot's base stands on the table (to aim the views). A real cell configures these;
+/// `folio-workcell` serves its own (`DESIGN`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellDesign {
+    /// The ChArUco mat whose frame is the table frame.
+    pub frame_board: BoardSpec,
+    /// The target the robot carries.
+    pub target_board: BoardSpec,
+    /// The projector's frame, pixels.
+    pub projector_size: [u32; 2],
+    /// The target on the tool, nominal.
+    pub tool_t_target: Rigid3,
+    /// The table in the robot's base frame, nominal.
+    pub base_t_table: Rigid3,
+}
+
+impl CellDesign {
+    /// The design of `layout`'s cell.
+    pub fn of(layout: &CellLayout) -> Self {
+        Self {
+            frame_board: layout.frame_board.clone(),
+            target_board: layout.target_board.clone(),
+            projector_size: layout.projector_size,
+            tool_t_target: layout.tool_t_target,
+            base_t_table: layout.base_t_table,
+        }
+    }
+}
+
+/// What a person at the table does while the cell calibrates: mount the target on the tool
+/// and take it off, dim the lamps and bring them back.
+pub trait CellPerson {
+    /// Mounts (true) or takes off (false) the target.
+    fn mount_target(&mut self, mounted: bool) -> Result<(), WorkcellError>;
+    /// Sets the room's lamps to `share` of the working light.
+    fn set_room_light(&mut self, share: f64) -> Result<(), WorkcellError>;
+}
+
+impl CellPerson for &World {
+    fn mount_target(&mut self, mounted: bool) -> Result<(), WorkcellError> {
+        World::mount_target(self, mounted);
+        Ok(())
+    }
+
+    fn set_room_light(&mut self, share: f64) -> Result<(), WorkcellError> {
+        World::set_room_light(self, share);
+        Ok(())
+    }
+}
+
+/// A calibration, and how many target views it used.
+#[derive(Debug, Clone)]
+pub struct Calibrated {
+    /// What the cell saves.
+    pub file: CalibrationFile,
+    /// Views of the target the intrinsics kept, of [`VIEWS`].
+    pub views_used: usize,
+}
+
+/// Calibrates `world`'s cell in process and checks the result against its truth.
 pub fn calibrate_cell(
     world: &World,
     camera: &mut dyn FrameSource,
@@ -100,21 +158,49 @@ pub fn calibrate_cell(
     progress: &Progress,
     cancel: &CancelToken,
 ) -> Result<CalibrationRun, WorkcellError> {
-    let layout = &world.layout;
+    let mut person = world;
+    let done = calibrate(
+        &CellDesign::of(&world.layout),
+        world.sim.addresses(),
+        &mut person,
+        camera,
+        overlay,
+        progress,
+        cancel,
+    )?;
+    let check = check_against_truth(&world.layout, &done.file, done.views_used)?;
+    Ok(CalibrationRun { file: done.file, check })
+}
+
+/// Calibrates the cell of `design` from the frames of `camera`: the robot at `robot` carries
+/// the target, `person` mounts it and dims the lamps, and the pattern is shown through
+/// `overlay` (the projector takes one console at a time, so the caller keeps the one
+/// connection). One progress step per view and per part; a cancel is honoured between views.
+/// A camera, robot or person that fails stops the calibration with its error; nothing is
+/// written, and the cell can be calibrated again.
+pub fn calibrate(
+    design: &CellDesign,
+    robot_at: CellAddresses,
+    person: &mut dyn CellPerson,
+    camera: &mut dyn FrameSource,
+    overlay: &mut OverlayClient,
+    progress: &Progress,
+    cancel: &CancelToken,
+) -> Result<Calibrated, WorkcellError> {
     show(overlay, Scene::default())?;
 
-    let mut arm = Arm::connect(world.sim.addresses(), CONNECT_TIMEOUT).map_err(robot)?;
+    let mut arm = Arm::connect(robot_at, CONNECT_TIMEOUT).map_err(robot)?;
     let limits = MotionLimits::default();
-    world.mount_target(true);
+    person.mount_target(true)?;
     let mut views = Vec::with_capacity(VIEWS);
     let mut poses = Vec::with_capacity(VIEWS);
     progress.set_total(VIEWS as u64 + 3, "showing the target to the camera");
     let start = arm.last_sample().map_or_else(Vector3::zeros, |sample| {
         Vector3::new(sample.tcp[0], sample.tcp[1], sample.tcp[2])
     });
-    for (k, base_t_tool) in swept_from(target_views(layout), start).iter().enumerate() {
+    for (k, base_t_tool) in swept_from(target_views(design), start).iter().enumerate() {
         if cancel.is_cancelled() {
-            world.mount_target(false);
+            person.mount_target(false)?;
             return Err(WorkcellError::Invalid("calibration cancelled".into()));
         }
         let waypoint = Waypoint {
@@ -128,7 +214,7 @@ pub fn calibrate_cell(
         views.push(to_gray(&next_frame(camera)?)?);
         progress.step(&format!("view {}", k + 1));
     }
-    world.mount_target(false);
+    person.mount_target(false)?;
     let names: Vec<String> = (1..=views.len()).map(|k| format!("view-{k:02}")).collect();
     let by_name: HashMap<&str, &Mat> = names.iter().map(String::as_str).zip(&views).collect();
     let load = |name: &str| {
@@ -138,12 +224,12 @@ pub fn calibrate_cell(
             .ok_or_else(|| folio_calib::CalibError::Invalid(format!("no view called {name}")))
     };
     let silent = Progress::silent();
-    let camera_part = calibrate_camera(&layout.target_board, "workcell target", &names, load, &silent, cancel)?;
+    let camera_part = calibrate_camera(&design.target_board, "workcell target", &names, load, &silent, cancel)?;
     let intrinsics = camera_part.calibration.intrinsics;
     let views_used = views.len() - camera_part.calibration.rejected.len();
     progress.step(&format!("intrinsics: RMS {:.3} px", camera_part.calibration.rms_px));
 
-    let samples = assemble_samples(&layout.target_board, &intrinsics, &poses, &names, load, &silent, cancel)?;
+    let samples = assemble_samples(&design.target_board, &intrinsics, &poses, &names, load, &silent, cancel)?;
     let robot_part = solve_robot(
         &samples.samples,
         &HandEyeParams::default(),
@@ -157,16 +243,16 @@ pub fn calibrate_cell(
     let mat_view = to_gray(&next_frame(camera)?)?;
     let table = fit_table_to_board(
         &mat_view,
-        &layout.frame_board,
+        &design.frame_board,
         &intrinsics,
         provenance_of(vec!["mat view".into()]),
     )?;
 
-    let pattern = ProjectorPattern::new(layout.projector_size[0], layout.projector_size[1])?;
+    let pattern = ProjectorPattern::new(design.projector_size[0], design.projector_size[1])?;
     show(overlay, pattern.scene(&pattern.render()?)?)?;
-    world.set_room_light(DIMMED);
+    person.set_room_light(DIMMED)?;
     let pattern_frame = next_frame(camera);
-    world.set_room_light(WORKING_LIGHT);
+    person.set_room_light(WORKING_LIGHT)?;
     let pattern_view = to_gray(&pattern_frame?)?;
     show(overlay, Scene::default())?;
     let raw = detect_pattern_pairs(&pattern_view, &pattern)?;
@@ -174,7 +260,7 @@ pub fn calibrate_cell(
     let estimate = solve_projector(&pairs, &HomographyParams::default())?;
     let projector_part = projector_part(
         &estimate,
-        layout.projector_size,
+        design.projector_size,
         CameraPixels::Undistorted,
         provenance_of(vec!["pattern view".into()]),
     )?;
@@ -187,8 +273,7 @@ pub fn calibrate_cell(
         robot: Some(robot_part.calibration),
         ..CalibrationFile::default()
     };
-    let check = check_against_truth(layout, &file, views_used)?;
-    Ok(CalibrationRun { file, check })
+    Ok(Calibrated { file, views_used })
 }
 
 /// The camera's next frame; a source with no more frames is an error.
@@ -219,15 +304,15 @@ fn robot(error: impl std::fmt::Display) -> WorkcellError {
 /// to the other), 0.10 to 0.24 m above the table (the far arc lower, within the arm's
 /// reach), tilted up to 35° and turned up to 40°, so that the views cover the image and vary
 /// in depth and angle.
-pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
-    let spec = &layout.target_board;
+pub fn target_views(design: &CellDesign) -> Vec<Rigid3> {
+    let spec = &design.target_board;
     let centre_in_target = Vector3::new(
         f64::from(spec.squares_x) * spec.square_length_m / 2.0,
         f64::from(spec.squares_y) * spec.square_length_m / 2.0,
         0.0,
     );
-    let base_in_table = layout.table_t_base().translation();
-    let target_t_tool = layout.tool_t_target.inverse();
+    let base_in_table = design.base_t_table.inverse().translation();
+    let target_t_tool = design.tool_t_target.inverse();
     (0..VIEWS)
         .map(|k| {
             let turn = std::f64::consts::TAU * k as f64 / VIEWS as f64;
@@ -247,7 +332,7 @@ pub fn target_views(layout: &CellLayout) -> Vec<Rigid3> {
                 -height,
             );
             let table_t_target = Rigid3::from_parts(rotation, centre - rotation * centre_in_target);
-            layout
+            design
                 .base_t_table
                 .then_after(&table_t_target)
                 .then_after(&target_t_tool)

@@ -2,10 +2,11 @@
 //! what a person at a real table would do by hand (mount the calibration target, dim the
 //! lamps, empty the envelope, put a piece down), with the world's truth for tests.
 //!
-//! One request line, one reply. Requests: `GRAB`, `TRUTH`, `TARGET ON` | `TARGET OFF`,
+//! One request line, one reply. Requests: `GRAB`, `DESIGN`, `TRUTH`, `TARGET ON` | `TARGET OFF`,
 //! `LIGHT <share 0..1>`, `LAYOUT`, `HAND <piece> <x m> <y m> <yaw rad>` (table frame).
 //! Replies: `FRAME <width> <height>` followed by width × height × 3 bytes of BGR, `OK`,
-//! `OK <json>` (to `TRUTH`: a [`CellTruth`]), or `ERR <reason>`.
+//! `OK <json>` (to `DESIGN`: a `calibrate::CellDesign`; to `TRUTH`: a [`CellTruth`]), or
+//! `ERR <reason>`.
 
 use folio_core::Similarity2;
 use serde::{Deserialize, Serialize};
@@ -24,6 +25,8 @@ pub const MAX_REPLY_BYTES: usize = 1 << 20;
 pub enum CellRequest {
     /// A camera frame of the cell as it is now.
     Grab,
+    /// The cell's design, which calibration starts from.
+    Design,
     /// Where every piece lies, by the truth.
     Truth,
     /// Mount (true) or take off (false) the calibration target on the tool.
@@ -57,6 +60,7 @@ impl CellRequest {
         };
         match words.as_slice() {
             ["GRAB"] => Ok(Self::Grab),
+            ["DESIGN"] => Ok(Self::Design),
             ["TRUTH"] => Ok(Self::Truth),
             ["TARGET", "ON"] => Ok(Self::Target(true)),
             ["TARGET", "OFF"] => Ok(Self::Target(false)),
@@ -76,7 +80,7 @@ impl CellRequest {
                 yaw: number(yaw)?,
             }),
             _ => Err(format!(
-                "unknown request {:?} (GRAB, TRUTH, TARGET ON|OFF, LIGHT s, LAYOUT, HAND k x y yaw)",
+                "unknown request {:?} (GRAB, DESIGN, TRUTH, TARGET ON|OFF, LIGHT s, LAYOUT, HAND k x y yaw)",
                 line.trim()
             )),
         }
@@ -86,6 +90,7 @@ impl CellRequest {
     pub fn line(&self) -> String {
         match self {
             Self::Grab => "GRAB".into(),
+            Self::Design => "DESIGN".into(),
             Self::Truth => "TRUTH".into(),
             Self::Target(on) => format!("TARGET {}", if *on { "ON" } else { "OFF" }),
             Self::Light(share) => format!("LIGHT {share}"),
@@ -127,6 +132,7 @@ mod tests {
     fn every_request_reads_back_from_its_line_and_bad_ones_say_why() {
         let requests = [
             CellRequest::Grab,
+            CellRequest::Design,
             CellRequest::Truth,
             CellRequest::Target(true),
             CellRequest::Target(false),

@@ -2,6 +2,7 @@
 //! thread of its own, frames rendered one at a time, through the simulator's server
 //! lifecycle so that shutting down closes every connection and joins every thread.
 
+use crate::calibrate::CellDesign;
 use crate::camera_source::WorkcellCamera;
 use crate::cell_protocol::{CellRequest, MAX_REQUEST_BYTES};
 use crate::world::World;
@@ -128,6 +129,10 @@ fn send_frame(writer: &mut TcpStream, frame: &Mat) -> std::io::Result<()> {
 fn answer(request: &CellRequest, world: &World) -> String {
     match request {
         CellRequest::Grab => "ERR a grab is answered with a frame".into(),
+        CellRequest::Design => match serde_json::to_string(&CellDesign::of(&world.layout)) {
+            Ok(json) => format!("OK {json}"),
+            Err(error) => format!("ERR the design: {error}"),
+        },
         CellRequest::Truth => match serde_json::to_string(&world.truth()) {
             Ok(json) => format!("OK {json}"),
             Err(error) => format!("ERR the truth: {error}"),

@@ -6,6 +6,7 @@ use crate::WorkcellError;
 use opencv::core::Mat;
 use opencv::imgcodecs;
 use opencv::prelude::*;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -17,7 +18,8 @@ const START_TIMEOUT: Duration = Duration::from_secs(60);
 /// The variable that names the projector binary, when it is not beside this one.
 pub const PROJECTOR_BIN_VAR: &str = "FOLIO_PROJECTOR_BIN";
 
-/// A running headless projector; dropping it stops the process.
+/// A running headless projector; dropping it stops the process, and so does the end of the
+/// thread that started it (the kernel's parent-death signal), however that ends.
 pub struct HeadlessProjector {
     child: Child,
     socket: PathBuf,
@@ -62,7 +64,20 @@ impl HeadlessProjector {
     pub fn start_at(binary: &Path, socket: &Path, frame: &Path, size: [u32; 2]) -> Result<Self, WorkcellError> {
         let (socket, frame) = (socket.to_owned(), frame.to_owned());
         let _ = std::fs::remove_file(&frame);
-        let child = Command::new(binary)
+        let mut command = Command::new(binary);
+        // SAFETY: the closure runs in the child between fork and exec and calls only
+        // prctl, which is async-signal-safe. It asks the kernel to end the projector with its
+        // parent, so that a workcell killed outright leaves no projector behind.
+        unsafe {
+            command.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == 0 {
+                    Ok(())
+                } else {
+                    Err(std::io::Error::last_os_error())
+                }
+            });
+        }
+        let child = command
             .arg("--headless")
             .arg("--socket")
             .arg(&socket)

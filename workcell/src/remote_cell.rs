@@ -3,6 +3,7 @@
 //! error naming the address; the next request connects afresh, so a restarted cell is
 //! picked up by itself.
 
+use crate::calibrate::{CellDesign, CellPerson};
 use crate::cell_protocol::{CellRequest, CellTruth, MAX_REPLY_BYTES};
 use crate::WorkcellError;
 use folio_core::image_limits::max_image_pixels;
@@ -34,6 +35,12 @@ impl RemoteCell {
             address,
             connection: None,
         }
+    }
+
+    /// The cell's design, which calibration starts from.
+    pub fn design(&mut self) -> Result<CellDesign, WorkcellError> {
+        let json = self.request(&CellRequest::Design)?;
+        serde_json::from_str(&json).map_err(|e| self.failure(format!("its design is not readable: {e}")))
     }
 
     /// Where every piece lies, by the world's truth (for scoring).
@@ -148,6 +155,16 @@ impl RemoteCell {
             }
             Err(error) => Err(self.lost(format!("the frame broke off: {error}"))),
         }
+    }
+}
+
+impl CellPerson for RemoteCell {
+    fn mount_target(&mut self, mounted: bool) -> Result<(), WorkcellError> {
+        RemoteCell::mount_target(self, mounted)
+    }
+
+    fn set_room_light(&mut self, share: f64) -> Result<(), WorkcellError> {
+        RemoteCell::set_room_light(self, share)
     }
 }
 

@@ -1,16 +1,20 @@
 //! `folio-workcell` as a process: its robot, projector and cell port reached from outside as
 //! a console would reach them, and a clean stop on SIGTERM.
 
+use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::{Message, Scene};
 use folio_core::overlay_client::OverlayClient;
 use folio_robot::dashboard::DashboardClient;
+use folio_robot::motion::arm::CellAddresses;
 use folio_vision::frame_source::FrameSource;
+use folio_workcell::calibrate::{calibrate, check_against_truth, CellDesign};
+use folio_workcell::layout::CellLayout;
 use folio_workcell::remote_cell::RemoteCell;
 use opencv::core::{self, Mat};
 use opencv::prelude::*;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -24,6 +28,23 @@ impl Drop for Workcell {
     }
 }
 
+/// Whether a process with `pid` still runs (or has not been reaped).
+fn alive(pid: u32) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// The pids of the `folio-projector` children of `parent`.
+fn projector_children(parent: u32) -> Vec<u32> {
+    let listed = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children")).unwrap_or_default();
+    listed
+        .split_whitespace()
+        .filter_map(|pid| pid.parse().ok())
+        .filter(|pid| {
+            std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|name| name.trim() == "folio-projector")
+        })
+        .collect()
+}
+
 fn mean(frame: &Mat) -> f64 {
     let m = core::mean(frame, &core::no_array()).unwrap();
     (m[0] + m[1] + m[2]) / 3.0
@@ -33,12 +54,12 @@ fn address(ready: &serde_json::Value, key: &str) -> SocketAddr {
     ready[key].as_str().unwrap().parse().unwrap()
 }
 
-#[test]
-fn the_workcell_process_serves_its_robot_projector_and_camera_and_stops_cleanly() {
-    let dir = tempfile::tempdir().unwrap();
-    let template = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/references/handwritten/letter-1882.jpg");
-    let socket = dir.path().join("projector.sock");
-    let config = dir.path().join("cell.toml");
+/// `folio-workcell` on free ports with its projector's socket in `dir`, 3 pieces of the
+/// handwritten letter, the robot at 10×; its address line.
+fn start_workcell(dir: &Path) -> (Workcell, serde_json::Value) {
+    let template = template();
+    let socket = dir.join("projector.sock");
+    let config = dir.join("cell.toml");
     std::fs::write(
         &config,
         format!(
@@ -59,6 +80,18 @@ fn the_workcell_process_serves_its_robot_projector_and_camera_and_stops_cleanly(
         .read_line(&mut line)
         .unwrap();
     let ready: serde_json::Value = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}"));
+    (process, ready)
+}
+
+fn template() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/references/handwritten/letter-1882.jpg")
+}
+
+#[test]
+fn the_workcell_process_serves_its_robot_projector_and_camera_and_stops_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket = dir.path().join("projector.sock");
+    let (mut process, ready) = start_workcell(dir.path());
     assert_eq!(ready["pieces"], 3);
     assert_eq!(ready["projector_socket"].as_str().unwrap(), socket.to_str().unwrap());
 
@@ -139,4 +172,57 @@ fn the_workcell_process_serves_its_robot_projector_and_camera_and_stops_cleanly(
     assert!(!socket.exists(), "the projector's socket is removed");
     let gone = cell.grab().unwrap_err().to_string();
     assert!(gone.contains(&ready["cell"].as_str().unwrap().to_string()), "{gone}");
+}
+
+#[test]
+fn the_workcell_process_calibrates_through_its_ports_as_a_console_would() {
+    let dir = tempfile::tempdir().unwrap();
+    let (process, ready) = start_workcell(dir.path());
+    let mut camera = RemoteCell::new(address(&ready, "cell"));
+    let mut person = RemoteCell::new(address(&ready, "cell"));
+    let design = person.design().unwrap();
+    let robot = CellAddresses {
+        dashboard: address(&ready, "dashboard"),
+        secondary: address(&ready, "secondary"),
+        rtde: address(&ready, "rtde"),
+    };
+    let mut overlay =
+        OverlayClient::connect(Path::new(ready["projector_socket"].as_str().unwrap()), "calibration").unwrap();
+    let done = calibrate(
+        &design,
+        robot,
+        &mut person,
+        &mut camera,
+        &mut overlay,
+        &Progress::silent(),
+        &CancelToken::new(),
+    )
+    .unwrap();
+    let reference = folio_vision::images::read_bgr(&template()).unwrap();
+    let truth = CellLayout::standard()
+        .unwrap()
+        .with_page(reference.cols(), reference.rows());
+    assert_eq!(CellDesign::of(&truth), design);
+    let check = check_against_truth(&truth, &done.file, done.views_used).unwrap();
+    assert!(check.views_used >= 15, "{check:?}");
+    assert!(
+        check.reprojection_rms_px <= 0.3 && check.focal_error_pct <= 0.5,
+        "{check:?}"
+    );
+    assert!(check.projector_max_px <= 0.5, "{check:?}");
+    assert!(check.base_t_cam_mm <= 0.5 && check.base_t_cam_deg <= 0.1, "{check:?}");
+    assert!(check.table_plane_max_mm <= 0.2, "{check:?}");
+
+    // Killed outright, the cell takes its projector with it.
+    let projectors = projector_children(process.0.id());
+    assert_eq!(projectors.len(), 1, "one projector runs under the cell");
+    drop(process);
+    let killed = Instant::now();
+    while projectors.iter().any(|&pid| alive(pid)) {
+        assert!(
+            killed.elapsed() < Duration::from_secs(10),
+            "the projector outlived its cell"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
