@@ -8,6 +8,8 @@ use folio_core::calibration::CalibrationFile;
 use folio_core::fragment::{FragmentRecord, Outline};
 use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord, TableTarget};
 use folio_core::Similarity2;
+use opencv::core::Mat;
+use opencv::prelude::*;
 
 fn fragment(index: usize) -> FragmentRecord {
     let x = 100 * index as i32;
@@ -137,8 +139,21 @@ fn a_placement_left_under_way_is_reported_interrupted_on_resume_never_finished()
     assert!(closed.contains("was finished"), "{closed}");
 }
 
+/// A BGRA cut-out of `template` at (`x`, `y`), `w` × `h`, as PNG bytes.
+fn cutout_png(template: &Mat, x: i32, y: i32, w: i32, h: i32) -> Vec<u8> {
+    let crop = Mat::roi(template, opencv::core::Rect::new(x, y, w, h))
+        .unwrap()
+        .try_clone()
+        .unwrap();
+    let mut bgra = Mat::default();
+    opencv::imgproc::cvt_color_def(&crop, &mut bgra, opencv::imgproc::COLOR_BGR2BGRA).unwrap();
+    let mut png = opencv::core::Vector::<u8>::new();
+    assert!(opencv::imgcodecs::imencode(".png", &bgra, &mut png, &opencv::core::Vector::new()).unwrap());
+    png.to_vec()
+}
+
 #[test]
-fn an_export_writes_the_placements_as_json_and_csv_and_the_calibration_used() {
+fn an_export_writes_the_placements_the_calibration_and_the_assembled_image() {
     let dir = tempfile::tempdir().unwrap();
     let mut store = SessionStore::open(&dir.path().join("folio.db")).unwrap();
     let calibration = CalibrationFile::default();
@@ -146,6 +161,25 @@ fn an_export_writes_the_placements_as_json_and_csv_and_the_calibration_used() {
         .create_session(&["t.png".into()], SessionMode::Manual, Some(&calibration))
         .unwrap();
     store.set_fragments(session, &[fragment(1), fragment(2)]).unwrap();
+    // Fragment 1 is the template's (300, 200) 61 × 61 square; fragment 2 has no cut-out.
+    let template_path = format!(
+        "{}/../data/references/handwritten/letter-1882.jpg",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let template = opencv::imgcodecs::imread(&template_path, opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    store
+        .set_cutout(session, 1, &cutout_png(&template, 300, 200, 61, 61))
+        .unwrap();
+    let frame_t_cutout = fragment(1).frame_t_cutout();
+    let template_t_frame = Similarity2::translation(300.0, 200.0).then_after(&frame_t_cutout.inverse());
+    let located = StoredPose {
+        template_t_frame,
+        ..pose(0.9)
+    };
+    store.set_pose(session, 1, &located).unwrap();
+    store.set_pose(session, 2, &pose(0.7)).unwrap();
+    let missing = store.set_cutout(session, 9, &[1, 2, 3]).unwrap_err().to_string();
+    assert!(missing.contains("no fragment 9"), "{missing}");
     for k in [1, 2] {
         let id = store.begin_placement(session, &placement(k)).unwrap();
         let error = PlacementError {
@@ -155,8 +189,26 @@ fn an_export_writes_the_placements_as_json_and_csv_and_the_calibration_used() {
         store.finish_placement(id, Some(error)).unwrap();
     }
     let out = dir.path().join("export");
-    let files = store.export(session, &out).unwrap();
-    assert_eq!(files.len(), 3);
+    let files = store.export(session, &out, Some(&template)).unwrap();
+    assert_eq!(files.len(), 4);
+    let assembly = opencv::imgcodecs::imread(
+        out.join("assembly.png").to_str().unwrap(),
+        opencv::imgcodecs::IMREAD_COLOR,
+    )
+    .unwrap();
+    let at = |image: &Mat, x: i32, y: i32| *image.at_2d::<opencv::core::Vec3b>(y, x).unwrap();
+    for (x, y) in [(310, 210), (350, 250)] {
+        let (placed, page) = (at(&assembly, x, y), at(&template, x, y));
+        assert!(
+            (0..3).all(|c| placed[c].abs_diff(page[c]) <= 2),
+            "the placed piece shows the page at ({x}, {y})"
+        );
+    }
+    let faded = at(&assembly, 100, 100);
+    assert!(
+        (0..3).all(|c| faded[c] >= 160),
+        "elsewhere the template is faded: {faded:?}"
+    );
     let csv = std::fs::read_to_string(out.join("placements.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3, "{csv}");

@@ -5,6 +5,7 @@
 //! camera; in automatic mode a placement outside tolerance is corrected once by the robot.
 //! Every placement is also measured against the world's truth, which the pipeline never sees.
 
+use crate::assembly::virtual_assembly;
 use crate::calibrate::{calibrate_cell, next_frame, CalibrationCheck};
 use crate::camera_source::WorkcellCamera;
 use crate::cell_map::CellMap;
@@ -32,7 +33,7 @@ use folio_vision::segment::instances::fragment_from_mask;
 use folio_vision::segment::{SegmentMethod, SegmentedFragment, Segmenter};
 use folio_vision::{method_by_name, FragmentImage, Matcher, Template};
 use nalgebra::Point2;
-use opencv::core::{self, Mat, Rect, Size, Vector};
+use opencv::core::{Mat, Rect, Size, Vector};
 use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -288,7 +289,16 @@ pub fn run_demo(
         &out.join("camera-reconstruction.png"),
         &Mat::roi(&last, reconstruction)?.try_clone()?,
     )?;
-    save(&out.join("assembly.png"), &assembly(&template_image, &located)?)?;
+    let pieces = located
+        .iter()
+        .map(|p| {
+            Ok((
+                p.cutout.try_clone()?,
+                p.template_t_frame.then_after(&p.record.frame_t_cutout()),
+            ))
+        })
+        .collect::<Result<Vec<_>, WorkcellError>>()?;
+    save(&out.join("assembly.png"), &virtual_assembly(&template_image, &pieces)?)?;
     let outcome = DemoOutcome {
         fragments: settings.fragments,
         segmented: fragments.len(),
@@ -556,44 +566,5 @@ fn hand_place(
     let centre = Point2::new(a.x + offset.sample(rng), a.y + offset.sample(rng));
     let yaw = (b - a).y.atan2((b - a).x) + turn.sample(rng);
     world.put_piece(piece, centre, yaw);
-    Ok(())
-}
-
-/// The virtual assembly: every located cut-out drawn at its pose over a faded template.
-fn assembly(template: &Mat, located: &[Pending]) -> Result<Mat, WorkcellError> {
-    let mut canvas = Mat::default();
-    template.convert_to(&mut canvas, -1, 0.35, 255.0 * 0.65)?;
-    let size = canvas.size()?;
-    for pending in located {
-        let [x, y, ..] = pending.record.bbox;
-        let template_t_cutout = pending
-            .template_t_frame
-            .then_after(&Similarity2::translation(f64::from(x), f64::from(y)));
-        let rows = template_t_cutout.to_rows();
-        let affine = Mat::from_slice_2d(&[rows[0], rows[1]])?;
-        let mut warped = Mat::default();
-        imgproc::warp_affine(
-            &pending.cutout,
-            &mut warped,
-            &affine,
-            size,
-            imgproc::INTER_LINEAR,
-            core::BORDER_CONSTANT,
-            core::Scalar::all(0.0),
-        )?;
-        blend_over(&mut canvas, &warped)?;
-    }
-    Ok(canvas)
-}
-
-/// `canvas` (BGR) with `over` (BGRA) drawn on it by its alpha.
-fn blend_over(canvas: &mut Mat, over: &Mat) -> Result<(), WorkcellError> {
-    let over = over.data_bytes()?.to_vec();
-    for (pixel, source) in canvas.data_bytes_mut()?.chunks_exact_mut(3).zip(over.chunks_exact(4)) {
-        let a = f64::from(source[3]) / 255.0;
-        for c in 0..3 {
-            pixel[c] = (f64::from(source[c]) * a + f64::from(pixel[c]) * (1.0 - a)).round() as u8;
-        }
-    }
     Ok(())
 }

@@ -14,6 +14,7 @@
 //! | `cell_map` | the calibration's maps between camera pixels, table metres and projector pixels |
 //! | `guidance` | the projector's guidance: boxes and numbers, the target outline and its arrow |
 //! | `check` | the placement check by camera: the change a placement makes, located again |
+//! | `assembly` | the virtual assembly: cut-outs at their poses over the faded template |
 //! | `demo` | a whole reconstruction: calibrate, segment, locate, guide, place, check |
 //! | `camera_source` | the world's camera behind the frame-source trait |
 //! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
@@ -22,6 +23,7 @@
 //! | `remote_cell` | a client of the cell port: its camera as a frame source, the person's hands |
 //! | `cell_config` | the process's TOML configuration |
 
+pub mod assembly;
 pub mod calibrate;
 pub mod camera;
 pub mod camera_source;

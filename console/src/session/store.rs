@@ -6,12 +6,17 @@
 //! under way is reported as interrupted, never as done.
 //!
 //! Records are kept as the JSON of core's types (`FragmentRecord`, `PlacementRecord`, the
-//! calibration file), beside the columns the store queries by.
+//! calibration file), beside the columns the store queries by; fragments' cut-outs as PNG, for
+//! the assembled image of an export.
 
 use folio_core::calibration::CalibrationFile;
 use folio_core::fragment::FragmentRecord;
 use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord};
 use folio_core::Similarity2;
+use folio_workcell::assembly::virtual_assembly;
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
 use rusqlite::{params, Connection, OptionalExtension, Transaction};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -44,6 +49,7 @@ CREATE TABLE fragments (
     session INTEGER NOT NULL REFERENCES sessions(id),
     fragment INTEGER NOT NULL,
     record TEXT NOT NULL,
+    cutout_png BLOB,
     PRIMARY KEY (session, fragment)
 );
 CREATE TABLE poses (
@@ -451,6 +457,29 @@ impl SessionStore {
         })
     }
 
+    /// Keeps a fragment's cut-out (a BGRA PNG, as `folio segment` writes them) for the
+    /// session's assembled image.
+    pub fn set_cutout(&mut self, session: SessionId, fragment: usize, png: &[u8]) -> Result<(), StoreError> {
+        if png.len() > MAX_RECORD_BYTES {
+            return Err(self.fail(format!(
+                "a cut-out of {} bytes is over the {MAX_RECORD_BYTES}-byte limit",
+                png.len()
+            )));
+        }
+        self.commit("keeping a cut-out", |tx| {
+            open_session(tx, session)?;
+            let kept = tx.execute(
+                "UPDATE fragments SET cutout_png = ?3 WHERE session = ?1 AND fragment = ?2",
+                params![session, index_value(fragment)?, png],
+            )?;
+            if kept == 1 {
+                Ok(())
+            } else {
+                Err(Failure(format!("session {session} has no fragment {fragment}")))
+            }
+        })
+    }
+
     /// Records where a fragment was located.
     pub fn set_pose(&mut self, session: SessionId, fragment: usize, pose: &StoredPose) -> Result<(), StoreError> {
         let matrix = to_json(&pose.template_t_frame).map_err(|f| self.fail(f.0))?;
@@ -745,10 +774,11 @@ impl SessionStore {
         })
     }
 
-    /// Writes `session`'s placements (`placements.json`, `placements.csv`) and the
-    /// calibration it used (`calibration.json`, where it has one) into `dir`; returns the
-    /// files written.
-    pub fn export(&self, session: SessionId, dir: &Path) -> Result<Vec<PathBuf>, StoreError> {
+    /// Writes `session`'s placements (`placements.json`, `placements.csv`), the calibration
+    /// it used (`calibration.json`, where it has one) and, given its template (BGR), the
+    /// assembled image (`assembly.png`: every placed fragment's cut-out at its pose over the
+    /// faded template) into `dir`; returns the files written.
+    pub fn export(&self, session: SessionId, dir: &Path, template: Option<&Mat>) -> Result<Vec<PathBuf>, StoreError> {
         let state = self.load(session)?;
         let write_fail = |path: &Path, e: std::io::Error| self.fail(format!("cannot write {}: {e}", path.display()));
         std::fs::create_dir_all(dir).map_err(|e| write_fail(dir, e))?;
@@ -765,7 +795,48 @@ impl SessionStore {
             calibration.save(&path).map_err(|e| self.fail(e))?;
             written.push(path);
         }
+        if let Some(template) = template {
+            let path = dir.join("assembly.png");
+            let image = virtual_assembly(template, &self.placed_cutouts(session, &state)?).map_err(|e| self.fail(e))?;
+            let saved = imgcodecs::imwrite(&path, &image, &Vector::new());
+            if !saved.map_err(|e| self.fail(e))? {
+                return Err(self.fail(format!("cannot write {}", path.display())));
+            }
+            written.push(path);
+        }
         Ok(written)
+    }
+
+    /// The cut-outs of the placed fragments with their template poses; a placed fragment
+    /// without a kept cut-out or a pose is left out of the picture.
+    fn placed_cutouts(&self, session: SessionId, state: &SessionState) -> Result<Vec<(Mat, Similarity2)>, StoreError> {
+        let mut pieces = Vec::new();
+        for fragment in state.placed() {
+            let (Some(record), Some(pose)) = (
+                state.fragments.iter().find(|f| f.index == fragment),
+                state.poses.get(&fragment),
+            ) else {
+                continue;
+            };
+            let png: Option<Vec<u8>> = self
+                .connection
+                .query_row(
+                    "SELECT cutout_png FROM fragments WHERE session = ?1 AND fragment = ?2",
+                    params![session, i64::try_from(fragment).unwrap_or(i64::MAX)],
+                    |row| row.get(0),
+                )
+                .map_err(|e| self.fail(format!("reading fragment {fragment}'s cut-out: {e}")))?;
+            let Some(png) = png else {
+                continue;
+            };
+            let cutout = imgcodecs::imdecode(&Vector::<u8>::from_slice(&png), imgcodecs::IMREAD_UNCHANGED)
+                .map_err(|e| self.fail(format!("fragment {fragment}'s cut-out: {e}")))?;
+            if cutout.channels() != 4 {
+                return Err(self.fail(format!("fragment {fragment}'s cut-out is not a BGRA picture")));
+            }
+            pieces.push((cutout, pose.template_t_frame.then_after(&record.frame_t_cutout())));
+        }
+        Ok(pieces)
     }
 }
 
