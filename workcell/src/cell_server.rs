@@ -94,16 +94,23 @@ fn converse(stream: TcpStream, cell: &Cell, idle: Duration) -> std::io::Result<(
             writer.write_all(format!("ERR a request is at most {MAX_REQUEST_BYTES} bytes\n").as_bytes())?;
             return Ok(());
         }
-        let text = String::from_utf8_lossy(&line);
-        match CellRequest::parse(&text) {
-            Ok(CellRequest::Grab) => match grab(cell) {
-                Ok(frame) => send_frame(&mut writer, &frame)?,
-                Err(reason) => writer.write_all(format!("ERR {reason}\n").as_bytes())?,
-            },
-            Ok(request) => writer.write_all(format!("{}\n", answer(&request, &cell.world)).as_bytes())?,
-            Err(reason) => writer.write_all(format!("ERR {reason}\n").as_bytes())?,
+        let reply = match CellRequest::parse(&String::from_utf8_lossy(&line)) {
+            Ok(request) => answer(&request, cell),
+            Err(reason) => Reply::Line(format!("ERR {reason}")),
+        };
+        match reply {
+            Reply::Line(line) => writer.write_all(format!("{line}\n").as_bytes())?,
+            Reply::Frame(frame) => send_frame(&mut writer, &frame)?,
         }
     }
+}
+
+/// What a request is answered with.
+enum Reply {
+    /// One line (`OK`, `OK <json>` or `ERR <reason>`), without its newline.
+    Line(String),
+    /// A camera frame, sent as its header line and its pixels.
+    Frame(Mat),
 }
 
 fn grab(cell: &Cell) -> Result<Mat, String> {
@@ -125,18 +132,26 @@ fn send_frame(writer: &mut TcpStream, frame: &Mat) -> std::io::Result<()> {
     writer.write_all(bytes)
 }
 
-/// The reply line to a request other than a grab.
-fn answer(request: &CellRequest, world: &World) -> String {
-    match request {
-        CellRequest::Grab => "ERR a grab is answered with a frame".into(),
-        CellRequest::Design => match serde_json::to_string(&CellDesign::of(&world.layout)) {
-            Ok(json) => format!("OK {json}"),
-            Err(error) => format!("ERR the design: {error}"),
-        },
-        CellRequest::Truth => match serde_json::to_string(&world.truth()) {
-            Ok(json) => format!("OK {json}"),
-            Err(error) => format!("ERR the truth: {error}"),
-        },
+/// `OK` and `value`'s JSON, or why it cannot be written.
+fn ok_json(value: &impl serde::Serialize, what: &str) -> String {
+    match serde_json::to_string(value) {
+        Ok(json) => format!("OK {json}"),
+        Err(error) => format!("ERR {what}: {error}"),
+    }
+}
+
+/// The reply to one request.
+fn answer(request: &CellRequest, cell: &Cell) -> Reply {
+    let world = &cell.world;
+    Reply::Line(match request {
+        CellRequest::Grab => {
+            return match grab(cell) {
+                Ok(frame) => Reply::Frame(frame),
+                Err(reason) => Reply::Line(format!("ERR {reason}")),
+            }
+        }
+        CellRequest::Design => ok_json(&CellDesign::of(&world.layout), "the design"),
+        CellRequest::Truth => ok_json(&world.truth(), "the truth"),
         CellRequest::Target(mounted) => {
             world.mount_target(*mounted);
             "OK".into()
@@ -164,5 +179,5 @@ fn answer(request: &CellRequest, world: &World) -> String {
                 "OK".into()
             }
         }
-    }
+    })
 }

@@ -41,6 +41,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
+use std::net::{IpAddr, Ipv4Addr};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -51,7 +52,7 @@ pub const CORRECT_MM: f64 = 1.0;
 pub const CORRECT_DEG: f64 = 1.0;
 
 /// The page's longer side in the world's pictures of it, pixels.
-pub const WORLD_PAGE_PX: i32 = 1200;
+const WORLD_PAGE_PX: i32 = 1200;
 
 /// Template pixels per camera pixel on the table, and the cut-outs' enlargement to match.
 const TEMPLATE_OVERSAMPLING: f64 = 2.0;
@@ -155,17 +156,15 @@ pub fn run_demo(
         .map_err(|e| WorkcellError::Invalid(format!("{}: cannot create the folder: {e}", out.display())))?;
     // The image reader's errors name the file.
     let reference = folio_vision::images::read_bgr(&settings.template)?;
-    let layout = CellLayout::standard()?.with_page(reference.cols(), reference.rows());
+    let (layout, page) = standard_cell_for(&reference)?;
     let world = World::start(
         layout.clone(),
         &WorldSettings {
-            page: resized(&reference, WORLD_PAGE_PX)?,
+            page,
             pieces: settings.fragments,
             seed: settings.seed,
             damage: settings.damage,
-            host: "127.0.0.1"
-                .parse()
-                .map_err(|e| WorkcellError::Invalid(format!("{e}")))?,
+            host: IpAddr::V4(Ipv4Addr::LOCALHOST),
             ports: [0, 0, 0],
             time_scale: settings.time_scale,
             noise: Noise::default(),
@@ -337,8 +336,15 @@ fn save(path: &Path, image: &Mat) -> Result<(), WorkcellError> {
     }
 }
 
+/// The standard cell with its paper shaped like `reference`'s page, and that page at the
+/// world's resolution (`WORLD_PAGE_PX` along its longer side).
+pub fn standard_cell_for(reference: &Mat) -> Result<(CellLayout, Mat), WorkcellError> {
+    let layout = CellLayout::standard()?.with_page(reference.cols(), reference.rows());
+    Ok((layout, resized(reference, WORLD_PAGE_PX)?))
+}
+
 /// `image` resized so that its longer side is `longest` pixels.
-pub fn resized(image: &Mat, longest: i32) -> Result<Mat, WorkcellError> {
+fn resized(image: &Mat, longest: i32) -> Result<Mat, WorkcellError> {
     let factor = f64::from(longest) / f64::from(image.cols().max(image.rows()).max(1));
     let size = Size::new(
         (f64::from(image.cols()) * factor).round().max(1.0) as i32,

@@ -9,11 +9,9 @@ use clap::Parser;
 use folio_robot::sim::Noise;
 use folio_workcell::cell_config::CellConfig;
 use folio_workcell::cell_server::CellPort;
-use folio_workcell::demo::{resized, WORLD_PAGE_PX};
-use folio_workcell::layout::CellLayout;
+use folio_workcell::demo::standard_cell_for;
 use folio_workcell::projector_link::{projector_binary, HeadlessProjector};
 use folio_workcell::world::{World, WorldSettings};
-use opencv::prelude::*;
 use std::net::TcpListener;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -35,11 +33,11 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         None => CellConfig::default(),
     };
     let reference = folio_vision::images::read_bgr(&config.page.template)?;
-    let layout = CellLayout::standard()?.with_page(reference.cols(), reference.rows());
+    let (layout, page) = standard_cell_for(&reference)?;
     let world = World::start(
         layout.clone(),
         &WorldSettings {
-            page: resized(&reference, WORLD_PAGE_PX)?,
+            page,
             pieces: config.page.fragments,
             seed: config.page.seed,
             damage: config.page.damage,

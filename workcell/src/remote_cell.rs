@@ -85,11 +85,10 @@ impl RemoteCell {
 
     /// Sends `request` and reads its reply line; any failure drops the connection.
     fn exchange(&mut self, request: &CellRequest) -> Result<String, WorkcellError> {
-        let connection = match self.connection.take() {
+        let mut connection = match self.connection.take() {
             Some(connection) => connection,
             None => self.connect()?,
         };
-        let mut connection = connection;
         let sent = connection
             .get_mut()
             .write_all(format!("{}\n", request.line()).as_bytes());

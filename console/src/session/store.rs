@@ -818,11 +818,12 @@ impl SessionStore {
             ) else {
                 continue;
             };
+            let index = index_value(fragment).map_err(|f| self.fail(f.0))?;
             let png: Option<Vec<u8>> = self
                 .connection
                 .query_row(
                     "SELECT cutout_png FROM fragments WHERE session = ?1 AND fragment = ?2",
-                    params![session, i64::try_from(fragment).unwrap_or(i64::MAX)],
+                    params![session, index],
                     |row| row.get(0),
                 )
                 .map_err(|e| self.fail(format!("reading fragment {fragment}'s cut-out: {e}")))?;
