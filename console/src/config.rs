@@ -226,14 +226,8 @@ impl RobotConfig {
     }
 }
 
-/// `[projector]`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct ProjectorConfig {
-    /// The overlay socket; by default `folio-projector.sock` in the runtime folder (where
-    /// `folio-workcell` puts its projector's).
-    pub socket: Option<PathBuf>,
-}
+/// `[projector]`: the same table as `folio-workcell`'s, so that both find one socket.
+pub use folio_workcell::cell_config::ProjectorConfig;
 
 /// `[session]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]

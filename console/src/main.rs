@@ -1,5 +1,6 @@
-//! `folio`: the command line of the Folio reconstruction system. Batch subcommands for now,
-//! each parsing its arguments, running a library job and showing its result:
+//! `folio`: the command line of the Folio reconstruction system. With no subcommand it opens
+//! the operator console (`folio::tui`, over `--config FILE`); the batch subcommands each
+//! parse their arguments, run a library job and show its result:
 //! `locate` (where do these fragments belong in the template?), `bench` (the damaged-fragment
 //! robustness benchmark; `bench robot`, the robot's placement repeatability; `bench segment`,
 //! segmentation), `segment` (find the fragments in a camera image), `tear` (test fragments
@@ -18,6 +19,7 @@ mod soak_bench_command;
 mod tear_command;
 
 use clap::{Parser, Subcommand};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -27,8 +29,11 @@ use std::process::ExitCode;
     about = "Put torn documents back together: locate fragments in a template, benchmark matchers"
 )]
 struct Cli {
+    /// A session's configuration, over `~/.config/folio/config.toml` (the console only).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
@@ -53,12 +58,15 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let Some(command) = cli.command else {
+        return console(cli.config);
+    };
     // The robot crate logs every pick and program at info level, and the simulator that
     // `bench robot` runs in this process logs as a controller would (every client that hangs
     // up); what goes wrong reaches the console as the executor's errors.
     folio_core::logging::init_stderr("info,folio_robot=warn,folio_robot::sim=error");
-    let cli = Cli::parse();
-    let result = match cli.command {
+    let result = match command {
         Command::Locate(args) => locate_command::run(args),
         Command::Demo(args) => demo_command::run(args),
         Command::Bench(args) => bench_command::run(args),
@@ -81,6 +89,28 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(error) => {
             eprintln!("folio: {}", folio_core::logging::describe(error.as_ref()));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `folio` with no subcommand: the operator console on the layered configuration.
+fn console(session_file: Option<PathBuf>) -> ExitCode {
+    if let Some(path) = &session_file {
+        if !path.is_file() {
+            eprintln!("folio: {}: no such configuration file", path.display());
+            return ExitCode::FAILURE;
+        }
+    }
+    let files: Vec<PathBuf> = folio::config::user_config_path()
+        .into_iter()
+        .chain(session_file)
+        .collect();
+    let outcome = folio::config::ConsoleConfig::load_layered(&files).and_then(folio::tui::run);
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(why) => {
+            eprintln!("folio: {why}");
             ExitCode::FAILURE
         }
     }

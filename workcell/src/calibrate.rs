@@ -8,6 +8,7 @@
 //!    with the intrinsics just found, give the camera → projector homography.
 
 use crate::layout::CellLayout;
+use crate::pipeline::TableSite;
 use crate::world::World;
 use crate::WorkcellError;
 use folio_calib::board::BoardSpec;
@@ -105,6 +106,8 @@ pub struct CellDesign {
     pub tool_t_target: Rigid3,
     /// The table in the robot's base frame, nominal.
     pub base_t_table: Rigid3,
+    /// The areas the work is done in, and the paper.
+    pub site: TableSite,
 }
 
 impl CellDesign {
@@ -116,6 +119,12 @@ impl CellDesign {
             projector_size: layout.projector_size,
             tool_t_target: layout.tool_t_target,
             base_t_table: layout.base_t_table,
+            site: TableSite {
+                detection_area: layout.detection_area,
+                reconstruction_area: layout.reconstruction_area,
+                page_long_side_m: layout.page_long_side_m,
+                paper_thickness_m: layout.paper_thickness_m,
+            },
         }
     }
 }

@@ -3,11 +3,14 @@
 //! lamps, empty the envelope, put a piece down), with the world's truth for tests.
 //!
 //! One request line, one reply. Requests: `GRAB`, `DESIGN`, `TRUTH`, `TARGET ON` | `TARGET OFF`,
-//! `LIGHT <share 0..1>`, `LAYOUT`, `HAND <piece> <x m> <y m> <yaw rad>` (table frame).
+//! `LIGHT <share 0..1>`, `LAYOUT`, `HAND <piece> <x m> <y m> <yaw rad>` (table frame),
+//! `MOVE <from x m> <from y m> <to x m> <to y m> <turn rad>` (the piece lying at `from`, as a
+//! person guided by the projector moves it).
 //! Replies: `FRAME <width> <height>` followed by width × height × 3 bytes of BGR, `OK`,
 //! `OK <json>` (to `DESIGN`: a `calibrate::CellDesign`; to `TRUTH`: a [`CellTruth`]), or
 //! `ERR <reason>`.
 
+use crate::pipeline::HandMove;
 use folio_core::Similarity2;
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +49,8 @@ pub enum CellRequest {
         /// Its picture's x axis from the table's, radians.
         yaw: f64,
     },
+    /// Move the piece lying at `from_m` as a person would: its centroid to `to_m`, turned.
+    Move(HandMove),
 }
 
 impl CellRequest {
@@ -79,8 +84,13 @@ impl CellRequest {
                 y: number(y)?,
                 yaw: number(yaw)?,
             }),
+            ["MOVE", x0, y0, x1, y1, turn] => Ok(Self::Move(HandMove {
+                from_m: [number(x0)?, number(y0)?],
+                to_m: [number(x1)?, number(y1)?],
+                turn_rad: number(turn)?,
+            })),
             _ => Err(format!(
-                "unknown request {:?} (GRAB, DESIGN, TRUTH, TARGET ON|OFF, LIGHT s, LAYOUT, HAND k x y yaw)",
+                "unknown request {:?} (GRAB, DESIGN, TRUTH, TARGET ON|OFF, LIGHT s, LAYOUT, HAND k x y yaw, MOVE x0 y0 x1 y1 turn)",
                 line.trim()
             )),
         }
@@ -96,6 +106,9 @@ impl CellRequest {
             Self::Light(share) => format!("LIGHT {share}"),
             Self::LayOut => "LAYOUT".into(),
             Self::Hand { piece, x, y, yaw } => format!("HAND {piece} {x} {y} {yaw}"),
+            Self::Move(HandMove { from_m, to_m, turn_rad }) => {
+                format!("MOVE {} {} {} {} {turn_rad}", from_m[0], from_m[1], to_m[0], to_m[1])
+            }
         }
     }
 }

@@ -179,5 +179,18 @@ fn answer(request: &CellRequest, cell: &Cell) -> Reply {
                 "OK".into()
             }
         }
+        CellRequest::Move(shown) => {
+            let [x, y] = shown.to_m;
+            match world.piece_at_table(Point2::new(shown.from_m[0], shown.from_m[1])) {
+                None => format!("ERR no piece lies at ({}, {}) m", shown.from_m[0], shown.from_m[1]),
+                Some(_) if !world.layout.felt.contains(Point2::new(x, y)) => {
+                    format!("ERR ({x}, {y}) m is not on the felt")
+                }
+                Some(piece) => match world.move_piece(piece, shown) {
+                    Ok(()) => "OK".into(),
+                    Err(error) => format!("ERR {error}"),
+                },
+            }
+        }
     })
 }

@@ -15,6 +15,7 @@
 //! | `guidance` | the projector's guidance: boxes and numbers, the target outline and its arrow |
 //! | `check` | the placement check by camera: the change a placement makes, located again |
 //! | `assembly` | the virtual assembly: cut-outs at their poses over the faded template |
+//! | `pipeline` | the steps on a calibrated cell: detect, locate, guide, plan a pick or a person's move, measure |
 //! | `demo` | a whole reconstruction: calibrate, segment, locate, guide, place, check |
 //! | `camera_source` | the world's camera behind the frame-source trait |
 //! | `world` | the pieces, the simulated UR3 that holds their poses, and frames of it all |
@@ -37,6 +38,7 @@ mod error;
 pub mod guidance;
 pub mod layout;
 pub mod page;
+pub mod pipeline;
 pub mod projector_link;
 pub mod remote_cell;
 pub mod scatter;

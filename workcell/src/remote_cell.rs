@@ -5,6 +5,7 @@
 
 use crate::calibrate::{CellDesign, CellPerson};
 use crate::cell_protocol::{CellRequest, CellTruth, MAX_REPLY_BYTES};
+use crate::pipeline::HandMove;
 use crate::WorkcellError;
 use folio_core::image_limits::max_image_pixels;
 use folio_vision::frame_source::FrameSource;
@@ -67,6 +68,11 @@ impl RemoteCell {
     /// Puts piece `piece` down by hand, its centroid at (`x`, `y`) table metres, turned `yaw`.
     pub fn hand_place(&mut self, piece: usize, x: f64, y: f64, yaw: f64) -> Result<(), WorkcellError> {
         self.request(&CellRequest::Hand { piece, x, y, yaw }).map(drop)
+    }
+
+    /// Moves the piece lying at `shown.from_m` by hand, as the projector guides a person.
+    pub fn hand_move(&mut self, shown: &HandMove) -> Result<(), WorkcellError> {
+        self.request(&CellRequest::Move(*shown)).map(drop)
     }
 
     fn failure(&self, problem: String) -> WorkcellError {

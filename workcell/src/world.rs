@@ -11,6 +11,7 @@ use crate::camera::{on_table, Layer, Lighting, SimCamera};
 use crate::cell_protocol::{CellTruth, PieceTruth};
 use crate::layout::CellLayout;
 use crate::page::{tear_page, PagePiece};
+use crate::pipeline::HandMove;
 use crate::scatter::scatter;
 use crate::table_mat::draw_target;
 use crate::WorkcellError;
@@ -203,16 +204,31 @@ impl World {
     pub fn piece_under_pixel(&self, pixel: Point2<f64>) -> Option<usize> {
         let ideal = self.layout.camera.pinhole_pixel(pixel).ok()?;
         let table_h_ideal = self.layout.ideal_h_table().try_inverse()?;
-        let seen = folio_calib::homography::transfer(&table_h_ideal, &ideal);
+        self.piece_at_table(folio_calib::homography::transfer(&table_h_ideal, &ideal))
+    }
+
+    /// The piece lying on the table with its centroid nearest table point `p`, within 4 cm.
+    pub fn piece_at_table(&self, p: Point2<f64>) -> Option<usize> {
         (0..self.pieces.len())
             .filter_map(|k| {
                 let (pose, height) = self.table_h_piece(k)?;
                 let centre = pose.apply(self.pieces[k].centroid_px);
-                (height == 0.0).then_some((k, (centre - seen).norm()))
+                (height == 0.0).then_some((k, (centre - p).norm()))
             })
             .filter(|&(_, distance)| distance < 0.04)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k)
+    }
+
+    /// A person's move of piece `k`: its centroid set down at `shown.to_m`, turned by
+    /// `shown.turn_rad` from how it lies.
+    pub fn move_piece(&self, k: usize, shown: &HandMove) -> Result<(), WorkcellError> {
+        let (pose, _) = self
+            .table_h_piece(k)
+            .ok_or_else(|| WorkcellError::Invalid(format!("piece {k} is not on the table")))?;
+        let yaw = pose.angle_rad() + shown.turn_rad;
+        self.put_piece(k, Point2::new(shown.to_m[0], shown.to_m[1]), yaw);
+        Ok(())
     }
 
     /// The piece the gripper holds, if any.

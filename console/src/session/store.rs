@@ -435,8 +435,10 @@ impl SessionStore {
             .map_err(|e| self.fail(format!("finding the open session: {e}")))
     }
 
-    /// Replaces the session's fragments with a new detection's (their poses go with them;
-    /// placements stay, since they record the fragment they placed).
+    /// Records a new detection: the session's fragments that were never placed go (with
+    /// their poses and cut-outs), those placed, under way or interrupted stay, since the
+    /// assembly and a resumed placement need them, and `fragments` join them under indices
+    /// of their own.
     pub fn set_fragments(&mut self, session: SessionId, fragments: &[FragmentRecord]) -> Result<(), StoreError> {
         let records = fragments
             .iter()
@@ -445,13 +447,26 @@ impl SessionStore {
             .map_err(|f| self.fail(f.0))?;
         self.commit("recording a detection", |tx| {
             open_session(tx, session)?;
-            tx.execute("DELETE FROM poses WHERE session = ?1", [session])?;
-            tx.execute("DELETE FROM fragments WHERE session = ?1", [session])?;
+            let unplaced = "fragment NOT IN (SELECT fragment FROM placements WHERE session = ?1
+                 AND status IN ('placed', 'in_progress', 'interrupted'))";
+            tx.execute(
+                &format!("DELETE FROM poses WHERE session = ?1 AND {unplaced}"),
+                [session],
+            )?;
+            tx.execute(
+                &format!("DELETE FROM fragments WHERE session = ?1 AND {unplaced}"),
+                [session],
+            )?;
             for (index, record) in &records {
-                tx.execute(
-                    "INSERT INTO fragments (session, fragment, record) VALUES (?1, ?2, ?3)",
+                let added = tx.execute(
+                    "INSERT OR IGNORE INTO fragments (session, fragment, record) VALUES (?1, ?2, ?3)",
                     params![session, index_value(*index)?, record],
                 )?;
+                if added == 0 {
+                    return Err(Failure(format!(
+                        "fragment {index} is placed already; a new detection needs indices of its own"
+                    )));
+                }
             }
             Ok(())
         })
@@ -818,26 +833,35 @@ impl SessionStore {
             ) else {
                 continue;
             };
-            let index = index_value(fragment).map_err(|f| self.fail(f.0))?;
-            let png: Option<Vec<u8>> = self
-                .connection
-                .query_row(
-                    "SELECT cutout_png FROM fragments WHERE session = ?1 AND fragment = ?2",
-                    params![session, index],
-                    |row| row.get(0),
-                )
-                .map_err(|e| self.fail(format!("reading fragment {fragment}'s cut-out: {e}")))?;
-            let Some(png) = png else {
-                continue;
-            };
-            let cutout = imgcodecs::imdecode(&Vector::<u8>::from_slice(&png), imgcodecs::IMREAD_UNCHANGED)
-                .map_err(|e| self.fail(format!("fragment {fragment}'s cut-out: {e}")))?;
-            if cutout.channels() != 4 {
-                return Err(self.fail(format!("fragment {fragment}'s cut-out is not a BGRA picture")));
+            if let Some(cutout) = self.cutout(session, fragment)? {
+                pieces.push((cutout, pose.template_t_frame.then_after(&record.frame_t_cutout())));
             }
-            pieces.push((cutout, pose.template_t_frame.then_after(&record.frame_t_cutout())));
         }
         Ok(pieces)
+    }
+
+    /// A fragment's kept cut-out (BGRA), if one was kept.
+    pub fn cutout(&self, session: SessionId, fragment: usize) -> Result<Option<Mat>, StoreError> {
+        let index = index_value(fragment).map_err(|f| self.fail(f.0))?;
+        let png: Option<Vec<u8>> = self
+            .connection
+            .query_row(
+                "SELECT cutout_png FROM fragments WHERE session = ?1 AND fragment = ?2",
+                params![session, index],
+                |row| row.get(0),
+            )
+            .optional()
+            .map_err(|e| self.fail(format!("reading fragment {fragment}'s cut-out: {e}")))?
+            .flatten();
+        let Some(png) = png else {
+            return Ok(None);
+        };
+        let cutout = imgcodecs::imdecode(&Vector::<u8>::from_slice(&png), imgcodecs::IMREAD_UNCHANGED)
+            .map_err(|e| self.fail(format!("fragment {fragment}'s cut-out: {e}")))?;
+        if cutout.channels() != 4 {
+            return Err(self.fail(format!("fragment {fragment}'s cut-out is not a BGRA picture")));
+        }
+        Ok(Some(cutout))
     }
 }
 
