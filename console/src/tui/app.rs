@@ -275,12 +275,21 @@ impl App {
             _ => String::new(),
         };
         number.push(digit);
-        let wanted: Option<usize> = number.parse().ok();
-        if let (Some(wanted), Some(view)) = (wanted, &self.view) {
-            match view.fragments.iter().position(|f| f.index == wanted) {
-                Some(position) => self.selected = position,
-                None => self.say(format!("there is no fragment {wanted}")),
-            }
+        let Some(view) = &self.view else {
+            return;
+        };
+        let position_of = |typed: &str| {
+            let wanted: usize = typed.parse().ok()?;
+            view.fragments.iter().position(|f| f.index == wanted)
+        };
+        // A number no fragment has starts again at this digit.
+        let found = position_of(&number).or_else(|| {
+            number = digit.to_string();
+            position_of(&number)
+        });
+        match found {
+            Some(position) => self.selected = position,
+            None => self.say(format!("there is no fragment {number}")),
         }
         self.typed = Some((number, now));
     }

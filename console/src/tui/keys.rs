@@ -18,7 +18,7 @@ pub struct Binding {
 pub const STOP: Binding = Binding {
     key: "Space",
     short: "STOP",
-    long: "Stop the robot and cancel the job under way, at any moment",
+    long: "Stop the robot and cancel the job, at any moment",
     in_footer: true,
 };
 
@@ -28,7 +28,7 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "d",
         short: "detect",
-        long: "Take a frame, find the fragments in the detection area and locate them",
+        long: "Find the fragments in the detection area and locate them",
         in_footer: true,
     },
     Binding {
@@ -40,19 +40,19 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "Enter",
         short: "guide",
-        long: "Project the selected fragment's target: its outline and orientation",
+        long: "Project the selected fragment's target outline and turn",
         in_footer: true,
     },
     Binding {
         key: "r",
         short: "robot",
-        long: "Have the robot place the selected fragment (or go on with its interrupted placement)",
+        long: "The robot places the selected fragment (or goes on with it)",
         in_footer: true,
     },
     Binding {
         key: "h",
         short: "by hand",
-        long: "Say the selected fragment is placed by hand; the camera measures it",
+        long: "The fragment is placed by hand: the camera measures it",
         in_footer: true,
     },
     Binding {
@@ -64,7 +64,7 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "s",
         short: "skip",
-        long: "Leave the selected fragment out of the session",
+        long: "Leave the selected fragment out",
         in_footer: false,
     },
     Binding {
@@ -76,13 +76,13 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "a",
         short: "auto",
-        long: "Automatic: the robot places every located fragment in turn (asks first; stops at the first failure)",
+        long: "Robot places every fragment in turn, stops at a failure (asks)",
         in_footer: false,
     },
     Binding {
         key: "c",
         short: "calibrate",
-        long: "Calibrate the cell: camera, table, projector, hand-eye (the robot moves; asks first)",
+        long: "Calibrate camera, table, projector, hand-eye; robot moves (asks)",
         in_footer: false,
     },
     Binding {
@@ -94,19 +94,19 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "e",
         short: "export",
-        long: "Export the session: assembled image, placements (JSON, CSV), calibration",
+        long: "Export: assembled image, placements (JSON, CSV), calibration",
         in_footer: false,
     },
     Binding {
         key: "b",
         short: "bench",
-        long: "Run a short locate benchmark (one document, every damage level) with progress",
+        long: "A short locate benchmark: one page, every damage level",
         in_footer: false,
     },
     Binding {
         key: "n",
         short: "new",
-        long: "Finish this session and start a new one (asks first)",
+        long: "Finish this session and start a new one (asks)",
         in_footer: false,
     },
     Binding {
@@ -130,7 +130,7 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "q",
         short: "quit",
-        long: "Quit the console (asks first while a job runs); the session is kept",
+        long: "Quit (asks while a job runs); the session is kept",
         in_footer: true,
     },
 ];

@@ -22,10 +22,19 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
             Style::new().fg(Color::Red),
         ));
     } else {
+        // Narrow panes name the parts by their first letters.
+        let narrow = area.width < 50;
         let parts: Vec<String> = calibration
             .parts
             .iter()
-            .map(|(name, there)| format!("{name} {}", if *there { "✓" } else { "✗" }))
+            .map(|(name, there)| {
+                let name = if narrow {
+                    name.chars().take(4).collect()
+                } else {
+                    name.clone()
+                };
+                format!("{name} {}", if *there { "✓" } else { "✗" })
+            })
             .collect();
         let age = calibration.age.as_deref().unwrap_or("age unknown");
         let colour = if calibration.valid { Color::Reset } else { Color::Red };

@@ -2,7 +2,7 @@
 
 use crate::session::store::SessionMode;
 use crate::tui::app::App;
-use ratatui::layout::Rect;
+use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::Frame;
@@ -23,7 +23,7 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
                 SessionMode::Automatic => "automatic",
             };
             spans.push(Span::raw(format!(
-                "session {} · {template} ({}/{}) · {mode} · {placed}/{located} placed, {detected} found",
+                "session {} · {template} {}/{} · {mode} · {placed}/{located} placed · {detected} found",
                 view.session.map_or("-".into(), |s| s.to_string()),
                 view.active_template + 1,
                 view.templates.len().max(1),
@@ -36,8 +36,13 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
         Some(job) => format!(" │ {} {}", job.name, job.message),
         None => " │ idle".into(),
     };
-    spans.push(Span::styled(job, Style::new().add_modifier(Modifier::BOLD)));
-    frame.render_widget(Line::from(spans), area);
+    // The job keeps its place; the session's line gives way on a narrow terminal.
+    let job_width = u16::try_from(job.chars().count())
+        .unwrap_or(u16::MAX)
+        .min(area.width * 3 / 5);
+    let [left, right] = Layout::horizontal([Constraint::Min(0), Constraint::Length(job_width)]).areas(area);
+    frame.render_widget(Line::from(spans), left);
+    frame.render_widget(Line::styled(job, Style::new().add_modifier(Modifier::BOLD)), right);
 }
 
 /// The last part of a path.

@@ -40,7 +40,7 @@ pub fn draw(frame: &mut Frame, app: &App, images: &mut Images) {
     let tall = body.height >= 30;
     let [fragment_area, robot_area, projector_area, calibration_area] = Layout::vertical([
         Constraint::Min(5),
-        Constraint::Length(if tall { 6 } else { 4 }),
+        Constraint::Length(if tall { 6 } else { 5 }),
         Constraint::Length(if tall { 4 } else { 3 }),
         Constraint::Length(if tall { 7 } else { 3 }),
     ])

@@ -10,11 +10,11 @@ use ratatui::Frame;
 
 /// Draws the robot pane into `area`.
 pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
-    let block = Block::bordered().title(" Robot ");
     let Some(view) = &app.view else {
-        frame.render_widget(Paragraph::new("").block(block), area);
+        frame.render_widget(Block::bordered().title(" Robot "), area);
         return;
     };
+    let block = Block::bordered().title(format!(" Robot {} ", view.robot.address));
     let robot = &view.robot;
     let (link, colour) = link_words(&robot.link);
     let air = match robot.air {
@@ -23,9 +23,12 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
         None => "air ?",
     };
     let mut lines = vec![Line::styled(
-        format!("{} {link} · {} · {air}", robot.address, robot.activity),
+        format!("{link} · {air} · {}", robot.activity),
         Style::new().fg(colour),
     )];
+    if let Link::Down(why) = &robot.link {
+        lines.push(Line::styled(why.clone(), Style::new().fg(Color::Red)));
+    }
     lines.push(Line::raw(match robot.tcp {
         Some(p) => format!("TCP ({:.3}, {:.3}, {:.3}) m", p[0], p[1], p[2]),
         None => "TCP unknown".into(),
@@ -34,9 +37,6 @@ pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
         "limits {:.2} m/s, {:.2} m/s²",
         robot.limits.0, robot.limits.1
     )));
-    if let Link::Down(why) = &robot.link {
-        lines.push(Line::styled(why.clone(), Style::new().fg(Color::Red)));
-    }
     frame.render_widget(Paragraph::new(lines).block(block), area);
 }
 
