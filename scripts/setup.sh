@@ -14,7 +14,7 @@ packages=(pkg-config libopencv-dev libopencv-contrib-dev clang libclang-dev pyth
     mesa-vulkan-drivers libvulkan1
     xvfb xauth x11-apps libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0
     libaravis-dev libusb-1.0-0-dev aravis-tools
-    python3-venv python3-torch python3-torchvision python3-scipy python3-yaml jq time)
+    python3-venv python3-torch python3-torchvision python3-scipy python3-yaml jq time tmux)
 
 missing=()
 for package in "${packages[@]}"; do

@@ -257,3 +257,41 @@ fn files_that_are_not_a_session_store_are_refused_by_name_and_left_alone() {
     let error = SessionStore::open(&future).err().unwrap().to_string();
     assert!(error.contains("schema version is 7"), "{error}");
 }
+
+#[test]
+fn a_new_detection_keeps_the_placed_fragments_and_the_calibration_can_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = SessionStore::open(&dir.path().join("folio.db")).unwrap();
+    let session = store
+        .create_session(&["t.png".into()], SessionMode::Manual, None)
+        .unwrap();
+    store
+        .set_fragments(session, &[fragment(1), fragment(2), fragment(3)])
+        .unwrap();
+    for k in 1..=3 {
+        store.set_pose(session, k, &pose(0.8)).unwrap();
+    }
+    let placed = store.begin_placement(session, &placement(1)).unwrap();
+    store.finish_placement(placed, None).unwrap();
+    let stopped = store.begin_placement(session, &placement(2)).unwrap();
+    store.interrupt_placement(stopped, "stopped").unwrap();
+
+    // Fragment 3, never placed, goes; 1 (placed) and 2 (interrupted) stay with their poses.
+    store.set_fragments(session, &[fragment(4), fragment(5)]).unwrap();
+    let state = store.load(session).unwrap();
+    let kept: Vec<usize> = state.fragments.iter().map(|f| f.index).collect();
+    assert_eq!(kept, vec![1, 2, 4, 5]);
+    assert_eq!(state.poses.keys().copied().collect::<Vec<_>>(), vec![1, 2]);
+    let clash = store.set_fragments(session, &[fragment(1)]).unwrap_err().to_string();
+    assert!(clash.contains("fragment 1 is placed already"), "{clash}");
+
+    let calibration = CalibrationFile::default();
+    store.set_calibration(session, &calibration).unwrap();
+    assert_eq!(store.load(session).unwrap().calibration, Some(calibration.clone()));
+    let under_way = store.begin_placement(session, &placement(4)).unwrap();
+    let refused = store.set_calibration(session, &calibration).unwrap_err().to_string();
+    assert!(
+        refused.contains(&format!("placement {under_way} is under way")),
+        "{refused}"
+    );
+}

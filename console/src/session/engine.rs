@@ -435,6 +435,9 @@ impl Engine {
         let done = done.map_err(|e| e.to_string())?;
         let path = self.workspace.join(CALIBRATION_FILE);
         done.file.save(&path).map_err(|e| e.to_string())?;
+        self.store
+            .set_calibration(self.session, &done.file)
+            .map_err(|e| e.to_string())?;
         let rms = done.file.camera.as_ref().map_or(f64::NAN, |c| c.rms_px);
         self.calibration = Some(done.file);
         self.calibrated_at = Some(SystemTime::now());

@@ -623,6 +623,30 @@ impl SessionStore {
         })
     }
 
+    /// Records the calibration the session uses from now on (the cell was calibrated again);
+    /// refused while a placement is under way, which uses the one before.
+    pub fn set_calibration(&mut self, session: SessionId, calibration: &CalibrationFile) -> Result<(), StoreError> {
+        let json = to_json(calibration).map_err(|f| self.fail(f.0))?;
+        self.commit("recording the calibration", |tx| {
+            open_session(tx, session)?;
+            let busy: Option<i64> = tx
+                .query_row(
+                    "SELECT id FROM placements WHERE session = ?1 AND status = 'in_progress'",
+                    [session],
+                    |row| row.get(0),
+                )
+                .optional()?;
+            if let Some(placement) = busy {
+                return Err(Failure(format!("placement {placement} is under way")));
+            }
+            tx.execute(
+                "UPDATE sessions SET calibration = ?2 WHERE id = ?1",
+                params![session, json],
+            )?;
+            Ok(())
+        })
+    }
+
     /// Closes the session; refused while a placement is under way.
     pub fn finish_session(&mut self, session: SessionId) -> Result<(), StoreError> {
         self.commit("finishing the session", |tx| {

@@ -18,3 +18,7 @@ pub fn folio_with_env(args: &[&str], env: &[(&str, &str)]) -> Output {
         .output()
         .expect("run folio")
 }
+
+/// The console's end-to-end harness (only the console tests use it).
+#[allow(dead_code)]
+pub mod tmux_cell;
