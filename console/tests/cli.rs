@@ -317,3 +317,40 @@ fn images_that_declare_too_many_pixels_are_refused_before_decoding() {
     let stderr = run(&["locate", "--template", letter, fragment], Some("lots"));
     assert!(stderr.contains("FOLIO_MAX_IMAGE_PIXELS=\"lots\""), "{stderr}");
 }
+
+#[test]
+fn the_console_refuses_a_missing_or_malformed_configuration_before_it_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |config: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_folio"))
+            .arg("--config")
+            .arg(config)
+            .env("XDG_CONFIG_HOME", dir.path())
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    let missing = dir.path().join("session.toml");
+    let out = run(&missing);
+    assert!(!out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains(&format!("{}: no such configuration file", missing.display())),
+        "{said}"
+    );
+
+    std::fs::write(&missing, "[robot]\nmax_speed_m_s = 9.0\n").unwrap();
+    let out = run(&missing);
+    assert!(!out.status.success());
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        said.contains("session.toml") && said.contains("robot.max_speed_m_s"),
+        "{said}"
+    );
+    assert_eq!(said.lines().count(), 1, "one line: {said}");
+
+    std::fs::write(&missing, "[camera\nsource = 3\n").unwrap();
+    let said = String::from_utf8_lossy(&run(&missing).stderr).into_owned();
+    assert!(said.contains("session.toml"), "{said}");
+    assert!(!dir.path().join("folio-workspace").exists(), "nothing is written");
+}

@@ -38,7 +38,8 @@ fn cell_binaries() -> PathBuf {
 
 /// A running `folio-workcell`, killed when the test ends however it ends.
 pub struct CellProcess {
-    child: Child,
+    /// The process.
+    pub child: Child,
     /// Its cell port.
     pub cell: SocketAddr,
     /// Its robot's ports.
@@ -79,7 +80,7 @@ pub fn start_cell(dir: &Path, pieces: usize, seed: u64) -> CellProcess {
     let mut child = Command::new(cell_binaries())
         .arg("--config")
         .arg(&config)
-        .env("RUST_LOG", "warn")
+        .env("RUST_LOG", "error")
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
@@ -113,6 +114,19 @@ pub struct Console {
 impl Console {
     /// Writes the console's configuration for `cell` into `dir`; nothing runs yet.
     pub fn configure(dir: &Path, cell: &CellProcess, mode: &str) -> Self {
+        Self::configure_apart(dir, cell, cell, cell.dashboard.port(), mode)
+    }
+
+    /// [`Self::configure`] with the camera of `camera`'s cell, the projector of
+    /// `projector`'s, and the robot's dashboard at `dashboard_port` on loopback.
+    pub fn configure_apart(
+        dir: &Path,
+        camera: &CellProcess,
+        projector: &CellProcess,
+        dashboard_port: u16,
+        mode: &str,
+    ) -> Self {
+        let cell = camera;
         let workspace = dir.join("workspace");
         let config = dir.join("session.toml");
         std::fs::write(
@@ -120,10 +134,10 @@ impl Console {
             format!(
                 "[camera]\nsource = \"workcell\"\naddress = \"{}\"\n\n[robot]\nhost = \"127.0.0.1\"\ndashboard_port = {}\nsecondary_port = {}\nrtde_port = {}\n\n[projector]\nsocket = {:?}\n\n[session]\ntemplates = [{:?}]\nmode = \"{mode}\"\nworkspace = {workspace:?}\n",
                 cell.cell,
-                cell.dashboard.port(),
+                dashboard_port,
                 cell.secondary.port(),
                 cell.rtde.port(),
-                cell.socket,
+                projector.socket,
                 template(),
             ),
         )

@@ -12,8 +12,8 @@ use ratatui::Frame;
 /// Draws the session pane into `area`.
 pub fn draw(frame: &mut Frame, area: Rect, app: &App) {
     let camera = app.view.as_ref().map_or_else(String::new, |v| match &v.camera.link {
-        Link::Down(_) => format!(" camera: {} (down) ", v.camera.source),
-        _ => format!(" camera: {} ", v.camera.source),
+        Link::Down(_) => format!(" camera DOWN · {} ", v.camera.source),
+        _ => format!(" camera · {} ", v.camera.source),
     });
     let block = Block::bordered().title(" Fragments ").title_bottom(camera);
     let inner = block.inner(area);
