@@ -5,6 +5,7 @@
 //! (`crate::segment_bench_command`), `folio bench soak` the servers' soak
 //! (`crate::soak_bench_command`).
 
+use crate::console_bench_command::{self, ConsoleBenchArgs};
 use crate::job_bar::run_with_bar;
 use crate::robot_bench_command::{self, RobotBenchArgs};
 use crate::segment_bench_command::{self, SegmentBenchArgs};
@@ -74,6 +75,8 @@ enum OtherBench {
     /// folio-ursim and folio-projector under churning clients (200 each, 10 minutes):
     /// threads, descriptors and memory, written to soak.json and soak.md.
     Soak(SoakBenchArgs),
+    /// The operator console's key-to-redraw time while its jobs run.
+    Console(ConsoleBenchArgs),
 }
 
 /// Runs `folio bench` (or the benchmark it names).
@@ -82,6 +85,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         Some(OtherBench::Robot(robot)) => robot_bench_command::run(robot),
         Some(OtherBench::Segment(segment)) => segment_bench_command::run(segment),
         Some(OtherBench::Soak(soak)) => soak_bench_command::run(soak),
+        Some(OtherBench::Console(console)) => console_bench_command::run(console),
         None => run_matchers(args),
     }
 }

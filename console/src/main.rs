@@ -8,6 +8,7 @@
 //! Machine output goes to stdout, logs and progress bars to stderr.
 
 mod bench_command;
+mod console_bench_command;
 mod demo_command;
 mod job_bar;
 mod locate_command;
@@ -15,6 +16,7 @@ mod robot_bench_command;
 mod score_command;
 mod segment_bench_command;
 mod segment_command;
+mod siblings;
 mod soak_bench_command;
 mod tear_command;
 

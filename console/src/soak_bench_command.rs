@@ -2,7 +2,7 @@
 //! and `folio-projector` under churning clients), its progress bar and its summary.
 
 use crate::job_bar::run_with_bar;
-use anyhow::Context;
+use crate::siblings::sibling;
 use clap::Args;
 use folio_eval::soak::{self, SoakSettings};
 use std::path::PathBuf;
@@ -23,18 +23,6 @@ pub struct SoakBenchArgs {
     /// Report folder (`soak.json`, `soak.md`).
     #[arg(long, default_value = "bench-report")]
     out: PathBuf,
-}
-
-/// A server binary built beside this one, or the command that builds it.
-fn sibling(name: &str) -> anyhow::Result<PathBuf> {
-    let here = std::env::current_exe().context("cannot find the folio binary")?;
-    let path = here.with_file_name(name);
-    anyhow::ensure!(
-        path.is_file(),
-        "{} is missing; build it first: cargo build --release --workspace",
-        path.display()
-    );
-    Ok(path)
 }
 
 /// Runs `folio bench soak`; exits 1 when a process did not stay bounded.

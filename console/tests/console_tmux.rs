@@ -121,7 +121,7 @@ fn a_session_survives_a_kill_during_a_robot_placement_and_finishes() {
     console.wait_idle();
     console.keys(&["a"]);
     console.keys(&["y"]);
-    console.wait_log("automatic placement: ", PLACEMENT * 3);
+    console.wait_log(" fragments placed", PLACEMENT * 3);
     console.wait_idle();
     console.keys(&["e"]);
     console.wait_log("exported ", Duration::from_secs(120));

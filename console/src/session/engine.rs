@@ -753,7 +753,7 @@ impl Engine {
             tracing::info!("{said}");
             done += 1;
         }
-        Ok(format!("automatic placement: {done} fragments placed"))
+        Ok(format!("{done} fragments placed"))
     }
 
     fn next_template(&mut self) -> Result<String, Failure> {

@@ -13,8 +13,9 @@ pub mod worker;
 use crate::config::ConsoleConfig;
 use app::{App, Effect};
 use images::Images;
+use ratatui::backend::Backend;
 use ratatui::crossterm::event::{self, Event};
-use ratatui::DefaultTerminal;
+use ratatui::Terminal;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 use worker::{Worker, WorkerEvent};
@@ -37,17 +38,48 @@ pub fn run(config: ConsoleConfig) -> Result<(), String> {
     // Terminals that answer no query (or answer late over SSH) get half-blocks.
     let picker = ratatui_image::picker::Picker::from_query_stdio()
         .unwrap_or_else(|_| ratatui_image::picker::Picker::halfblocks());
-    let outcome = event_loop(&mut terminal, &worker, &lines, Images::new(picker));
+    let outcome = event_loop(
+        &mut terminal,
+        &worker,
+        &lines,
+        Images::new(picker),
+        &mut TerminalKeys,
+        &mut |_| {},
+    );
     ratatui::restore();
     drop(worker);
     outcome
 }
 
-fn event_loop(
-    terminal: &mut DefaultTerminal,
+/// Where the event loop's terminal events come from.
+pub trait EventSource {
+    /// The next event, or `None` when none came within `timeout`.
+    fn next(&mut self, timeout: Duration) -> Result<Option<Event>, String>;
+}
+
+/// The terminal's own events.
+struct TerminalKeys;
+
+impl EventSource for TerminalKeys {
+    fn next(&mut self, timeout: Duration) -> Result<Option<Event>, String> {
+        if event::poll(timeout).map_err(|e| format!("the terminal: {e}"))? {
+            event::read().map(Some).map_err(|e| format!("the terminal: {e}"))
+        } else {
+            Ok(None)
+        }
+    }
+}
+
+/// The console's loop on `terminal` until the operator quits: events from `events`, the
+/// worker's reports, the log's lines; `redrawn` gets the time from each key to the redraw
+/// that shows it (the responsiveness benchmark listens there).
+pub fn event_loop<B: Backend>(
+    terminal: &mut Terminal<B>,
     worker: &Worker,
     lines: &Receiver<String>,
     mut images: Images,
+    events: &mut dyn EventSource,
+    redrawn: &mut dyn FnMut(Duration),
 ) -> Result<(), String> {
     let mut app = App::new();
     let mut fatal = None;
@@ -76,14 +108,14 @@ fn event_loop(
                 .draw(|frame| panes::draw(frame, &app, &mut images))
                 .map_err(|e| format!("the terminal: {e}"))?;
             if let Some(pressed) = last_key.take() {
-                tracing::trace!(target: "folio::redraw", "key to redraw {} us", pressed.elapsed().as_micros());
+                redrawn(pressed.elapsed());
             }
             dirty = false;
         }
-        if !event::poll(TICK).map_err(|e| format!("the terminal: {e}"))? {
+        let Some(event) = events.next(TICK)? else {
             continue;
-        }
-        match event::read().map_err(|e| format!("the terminal: {e}"))? {
+        };
+        match event {
             Event::Key(key) => {
                 last_key = Some(Instant::now());
                 dirty = true;
