@@ -36,6 +36,9 @@ pub struct ConsoleConfig {
     pub session: SessionConfig,
 }
 
+/// The longest configuration file read, bytes: a file longer than this is not one.
+pub const MAX_CONFIG_BYTES: usize = 1 << 20;
+
 /// `[camera]`: one kind of source, named by `source`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "source", rename_all = "kebab-case", deny_unknown_fields)]
@@ -299,11 +302,21 @@ impl ConsoleConfig {
 
 /// A file's table, checked alone; `None` when the file does not exist.
 fn read_checked(path: &Path) -> Result<Option<toml::Table>, String> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
+    let file = match std::fs::File::open(path) {
+        Ok(file) => file,
         Err(error) if error.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(error) => return Err(format!("{}: cannot read it: {error}", path.display())),
     };
+    let mut text = String::new();
+    let limit = u64::try_from(MAX_CONFIG_BYTES).unwrap_or(u64::MAX);
+    std::io::Read::read_to_string(&mut std::io::Read::take(file, limit + 1), &mut text)
+        .map_err(|e| format!("{}: cannot read it: {e}", path.display()))?;
+    if text.len() > MAX_CONFIG_BYTES {
+        return Err(format!(
+            "{}: a configuration is at most {MAX_CONFIG_BYTES} bytes; this one is longer",
+            path.display()
+        ));
+    }
     let table: toml::Table = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let alone: ConsoleConfig = table
         .clone()

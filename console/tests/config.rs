@@ -100,3 +100,16 @@ fn the_configured_camera_opens_as_a_frame_source() {
     .to_string();
     assert!(missing.contains("nowhere"), "{missing}");
 }
+
+#[test]
+fn a_configuration_over_a_mebibyte_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.toml");
+    let padding = "# padding\n".repeat(folio::config::MAX_CONFIG_BYTES / 10 + 1);
+    std::fs::write(&path, format!("[session]\nmode = \"manual\"\n{padding}")).unwrap();
+    let refused = folio::config::ConsoleConfig::load_layered(&[path]).unwrap_err();
+    assert!(
+        refused.contains("huge.toml") && refused.contains("at most 1048576 bytes"),
+        "{refused}"
+    );
+}
