@@ -120,6 +120,12 @@ fn a_session_survives_a_kill_during_a_robot_placement_and_finishes() {
     console.wait_log(&format!("fragment {killed} placed by the robot"), PLACEMENT);
     console.wait_idle();
     console.keys(&["a"]);
+    console.wait_log("automatic placement is for automatic mode", Duration::from_secs(10));
+    console.keys(&["m"]);
+    console.wait_log("mode is now automatic", Duration::from_secs(30));
+    console.wait_screen("· automatic ·", Duration::from_secs(10));
+    console.wait_idle();
+    console.keys(&["a"]);
     console.keys(&["y"]);
     console.wait_log(" fragments placed", PLACEMENT * 3);
     console.wait_idle();

@@ -179,6 +179,12 @@ fn a_job_and_lost_devices_as_shown() {
 fn confirmation_before_automatic_placement() {
     let mut app = app_with(view());
     assert_eq!(app.on_key(key(KeyCode::Char('a'))), Effect::None);
+    assert_eq!(app.overlay, None, "manual mode places nothing automatically");
+    assert!(app.log.back().unwrap().contains("m switches"));
+    let mut automatic = view();
+    automatic.mode = SessionMode::Automatic;
+    app.show(automatic);
+    assert_eq!(app.on_key(key(KeyCode::Char('a'))), Effect::None);
     insta::assert_snapshot!("confirm_80x24", screen(&app, 80, 24));
     assert_eq!(app.on_key(key(KeyCode::Char('y'))), Effect::Run(Command::PlaceAll));
     assert_eq!(app.overlay, None);

@@ -10,7 +10,7 @@
 use crate::config::{CameraConfig, ConsoleConfig};
 use crate::session::picture::{picture_of, table_picture};
 use crate::session::store::{
-    DecisionKind, PlacementStatus, SessionId, SessionMode, SessionState, SessionStore, StoredPose,
+    DecisionKind, PlacementId, PlacementStatus, SessionId, SessionMode, SessionState, SessionStore, StoredPose,
 };
 use crate::session::view::{
     CalibrationView, CameraView, FragmentStatus, FragmentView, Link, ProjectorView, RobotView, SessionView,
@@ -18,7 +18,7 @@ use crate::session::view::{
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::{Message, Reply, Scene};
 use folio_core::overlay_client::OverlayClient;
-use folio_core::placement::{PlacedBy, PlacementRecord};
+use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord};
 use folio_core::CalibrationFile;
 use folio_eval::bench::{run_bench, BenchConfig};
 use folio_eval::damage::DamageLevel;
@@ -355,6 +355,9 @@ impl Engine {
     fn grab(&mut self) -> Result<Mat, Failure> {
         match next_frame(self.camera.as_mut()) {
             Ok(frame) => {
+                if matches!(self.camera_link, Link::Down(_)) {
+                    tracing::info!("the camera ({}) sends again", self.camera.describe());
+                }
                 self.camera_link = Link::Up;
                 self.last_frame = Some(frame.clone());
                 Ok(frame)
@@ -653,24 +656,7 @@ impl Engine {
                 .map_err(|e| e.to_string())?;
             return Err(format!("fragment {k}'s placement was interrupted: {why}"));
         }
-        self.show(Scene::default(), "nothing")?;
-        let after = self.grab()?;
-        let measured = self
-            .pipeline(frame_size)?
-            .measure(&after, &before)
-            .map_err(|e| e.to_string())?;
-        let error = measured.as_ref().map(|m| m.error);
-        self.store
-            .finish_placement(placement, error)
-            .map_err(|e| e.to_string())?;
-        self.guided = None;
-        Ok(match error {
-            Some(e) => format!(
-                "fragment {k} placed by the robot: {:.2} mm, {:.2} deg off",
-                e.distance_mm, e.angle_deg
-            ),
-            None => format!("fragment {k} placed by the robot; the camera did not find it in the reconstruction area"),
-        })
+        self.measure_and_finish(k, placement, &before, "by the robot")
     }
 
     fn hand_placed(&mut self, k: usize) -> Result<String, Failure> {
@@ -681,11 +667,7 @@ impl Engine {
         if guided != k {
             return Err(format!("the projector shows fragment {guided}'s target, not {k}'s"));
         }
-        self.show(Scene::default(), "nothing")?;
-        let after = self.grab()?;
-        let pipeline = self.pipeline([after.cols(), after.rows()])?;
-        let area = *pipeline.area();
-        let measured = pipeline.measure(&after, &before).map_err(|e| e.to_string())?;
+        let area = *self.pipeline([before.cols(), before.rows()])?.area();
         let record = PlacementRecord {
             fragment: k,
             template_t_frame: located.template_t_frame,
@@ -697,19 +679,49 @@ impl Engine {
             .store
             .begin_placement(self.session, &record)
             .map_err(|e| e.to_string())?;
-        let error = measured.as_ref().map(|m| m.error);
+        self.measure_and_finish(k, placement, &before, "by hand")
+    }
+
+    /// The error of the fragment placed since `before`, as the camera sees it; `None` when
+    /// it is not seen in the reconstruction area.
+    fn measure(&mut self, before: &Mat) -> Result<Option<PlacementError>, Failure> {
+        self.show(Scene::default(), "nothing")?;
+        let after = self.grab()?;
+        let measured = self
+            .pipeline([after.cols(), after.rows()])?
+            .measure(&after, before)
+            .map_err(|e| e.to_string())?;
+        Ok(measured.map(|m| m.error))
+    }
+
+    /// Clears the projection, measures where fragment `k` lies now against the frame
+    /// `before` its placement, and finishes `placement` with that error.
+    fn measure_and_finish(
+        &mut self,
+        k: usize,
+        placement: PlacementId,
+        before: &Mat,
+        by: &str,
+    ) -> Result<String, Failure> {
+        // The fragment is down whatever the check finds: a check that fails is said, and the
+        // placement is finished without a measure rather than left under way.
+        let error = match self.measure(before) {
+            Ok(measured) => measured,
+            Err(why) => {
+                tracing::warn!("fragment {k}'s placement could not be measured: {why}");
+                None
+            }
+        };
         self.store
             .finish_placement(placement, error)
             .map_err(|e| e.to_string())?;
         self.guided = None;
         Ok(match error {
             Some(e) => format!(
-                "fragment {k} placed by hand: {:.2} mm, {:.2} deg off",
+                "fragment {k} placed {by}: {:.2} mm, {:.2} deg off",
                 e.distance_mm, e.angle_deg
             ),
-            None => {
-                format!("fragment {k} marked placed by hand; the camera did not find it in the reconstruction area")
-            }
+            None => format!("fragment {k} placed {by}; the camera did not find it in the reconstruction area"),
         })
     }
 

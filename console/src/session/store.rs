@@ -521,13 +521,7 @@ impl SessionStore {
         let json = to_json(record).map_err(|f| self.fail(f.0))?;
         self.commit("starting a placement", |tx| {
             open_session(tx, session)?;
-            let busy: Option<i64> = tx
-                .query_row(
-                    "SELECT id FROM placements WHERE session = ?1 AND status = 'in_progress'",
-                    [session],
-                    |row| row.get(0),
-                )
-                .optional()?;
+            let busy = placement_under_way(tx, session)?;
             if let Some(other) = busy {
                 return Err(Failure(format!("placement {other} is still under way")));
             }
@@ -629,13 +623,7 @@ impl SessionStore {
         let json = to_json(calibration).map_err(|f| self.fail(f.0))?;
         self.commit("recording the calibration", |tx| {
             open_session(tx, session)?;
-            let busy: Option<i64> = tx
-                .query_row(
-                    "SELECT id FROM placements WHERE session = ?1 AND status = 'in_progress'",
-                    [session],
-                    |row| row.get(0),
-                )
-                .optional()?;
+            let busy = placement_under_way(tx, session)?;
             if let Some(placement) = busy {
                 return Err(Failure(format!("placement {placement} is under way")));
             }
@@ -887,6 +875,17 @@ impl SessionStore {
         }
         Ok(Some(cutout))
     }
+}
+
+/// The session's placement under way, if one is.
+fn placement_under_way(tx: &Transaction, session: SessionId) -> Result<Option<PlacementId>, Failure> {
+    Ok(tx
+        .query_row(
+            "SELECT id FROM placements WHERE session = ?1 AND status = 'in_progress'",
+            [session],
+            |row| row.get(0),
+        )
+        .optional()?)
 }
 
 /// A failure inside a transaction, in words.

@@ -241,6 +241,10 @@ impl App {
                 };
                 self.run(Command::SetMode(next))
             }
+            KeyCode::Char('a') if self.view.as_ref().is_some_and(|v| v.mode == SessionMode::Manual) => {
+                self.say("automatic placement is for automatic mode: m switches to it");
+                Effect::None
+            }
             KeyCode::Char('a') => self.confirm(
                 "The robot places every located fragment in turn. Start? (y/n)",
                 Command::PlaceAll,

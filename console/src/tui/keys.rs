@@ -76,7 +76,7 @@ pub const BINDINGS: [Binding; 19] = [
     Binding {
         key: "a",
         short: "auto",
-        long: "Robot places every fragment in turn, stops at a failure (asks)",
+        long: "Automatic mode: robot places every fragment, stops at a failure",
         in_footer: false,
     },
     Binding {
