@@ -353,4 +353,12 @@ fn the_console_refuses_a_missing_or_malformed_configuration_before_it_starts() {
     let said = String::from_utf8_lossy(&run(&missing).stderr).into_owned();
     assert!(said.contains("session.toml"), "{said}");
     assert!(!dir.path().join("folio-workspace").exists(), "nothing is written");
+
+    // A valid configuration without a terminal (a pipe, a cron job) is one line too.
+    std::fs::write(&missing, "[session]\nmode = \"manual\"\n").unwrap();
+    let out = run(&missing);
+    assert_eq!(out.status.code(), Some(1));
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(said.contains("the console needs a terminal"), "{said}");
+    assert!(!dir.path().join("folio-workspace").exists(), "nothing is written");
 }

@@ -29,12 +29,22 @@ pub const LOG_FILE: &str = "folio.log";
 /// Runs the console on `config` until the operator quits; the log goes to the workspace's
 /// log file and the pane.
 pub fn run(config: ConsoleConfig) -> Result<(), String> {
+    use std::io::IsTerminal;
+    if !(std::io::stdin().is_terminal() && std::io::stdout().is_terminal()) {
+        return Err("the console needs a terminal on its input and output (ssh -t gives one over SSH)".into());
+    }
     let workspace = config.session.workspace.clone();
     std::fs::create_dir_all(&workspace)
         .map_err(|e| format!("{}: cannot create the workspace: {e}", workspace.display()))?;
     let lines = log_sink::install(&workspace.join(LOG_FILE))?;
     let worker = Worker::start(config);
-    let mut terminal = ratatui::init();
+    let mut terminal = match ratatui::try_init() {
+        Ok(terminal) => terminal,
+        Err(error) => {
+            ratatui::restore();
+            return Err(format!("the terminal cannot be taken over: {error}"));
+        }
+    };
     // Terminals that answer no query (or answer late over SSH) get half-blocks.
     let picker = ratatui_image::picker::Picker::from_query_stdio()
         .unwrap_or_else(|_| ratatui_image::picker::Picker::halfblocks());
