@@ -10,6 +10,7 @@ use folio_robot::sim::SimConfig;
 use folio_vision::frame_source::{
     FrameSource, GenicamCamera, ImageFolder, StillImage, Video, VideoInput, DEFAULT_FRAME_TIMEOUT,
 };
+use folio_workcell::calibrate::CellDesign;
 use folio_workcell::cell_protocol::DEFAULT_CELL_PORT;
 use folio_workcell::remote_cell::RemoteCell;
 use serde::Deserialize;
@@ -34,6 +35,32 @@ pub struct ConsoleConfig {
     pub projector: ProjectorConfig,
     /// The session's templates, mode and store.
     pub session: SessionConfig,
+    /// The cell's design, for a cell that does not serve its own.
+    pub cell: CellDesignConfig,
+}
+
+/// `[cell]`: where a real cell's design is kept. A virtual cell serves its own (`DESIGN` on
+/// its cell port), which a file named here overrides.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct CellDesignConfig {
+    /// A JSON file of `folio_workcell::calibrate::CellDesign`: the mat's and the target's
+    /// boards, the projector's frame, the target's mount, the base's place, the areas, the
+    /// page's size and the paper's thickness.
+    pub design: Option<PathBuf>,
+}
+
+impl CellDesignConfig {
+    /// The design in the file named, if one is; the error names the file and the problem.
+    pub fn load(&self) -> Result<Option<CellDesign>, String> {
+        let Some(path) = &self.design else {
+            return Ok(None);
+        };
+        let text = read_limited(path)?.ok_or_else(|| format!("cell.design: {}: no such file", path.display()))?;
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| format!("cell.design: {}: not a cell design: {e}", path.display()))
+    }
 }
 
 /// The longest configuration file read, bytes: a file longer than this is not one.
@@ -268,6 +295,7 @@ impl ConsoleConfig {
     pub fn check(&self) -> Result<(), String> {
         self.camera.check()?;
         self.robot.check()?;
+        self.cell.load()?;
         self.session.check()
     }
 
@@ -301,7 +329,8 @@ impl ConsoleConfig {
 }
 
 /// A file's table, checked alone; `None` when the file does not exist.
-fn read_checked(path: &Path) -> Result<Option<toml::Table>, String> {
+/// A file's text, at most [`MAX_CONFIG_BYTES`]; `None` when it does not exist.
+fn read_limited(path: &Path) -> Result<Option<String>, String> {
     let file = match std::fs::File::open(path) {
         Ok(file) => file,
         Err(error) if error.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -317,6 +346,13 @@ fn read_checked(path: &Path) -> Result<Option<toml::Table>, String> {
             path.display()
         ));
     }
+    Ok(Some(text))
+}
+
+fn read_checked(path: &Path) -> Result<Option<toml::Table>, String> {
+    let Some(text) = read_limited(path)? else {
+        return Ok(None);
+    };
     let table: toml::Table = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let alone: ConsoleConfig = table
         .clone()

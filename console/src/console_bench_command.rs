@@ -132,6 +132,7 @@ pub fn run(args: ConsoleBenchArgs) -> anyhow::Result<ExitCode> {
             mode: SessionMode::Automatic,
             workspace: workspace.clone(),
         },
+        ..ConsoleConfig::default()
     };
     let worker = Worker::start(config);
     let mut terminal = Terminal::new(TestBackend::new(args.width, args.height))?;

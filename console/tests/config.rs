@@ -113,3 +113,26 @@ fn a_configuration_over_a_mebibyte_is_refused_by_name() {
         "{refused}"
     );
 }
+
+#[test]
+fn a_cell_design_file_is_read_and_a_bad_one_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let layout = folio_workcell::layout::CellLayout::standard().unwrap();
+    let design = folio_workcell::calibrate::CellDesign::of(&layout);
+    let file = write(dir.path(), "design.json", &serde_json::to_string(&design).unwrap());
+    let config = write(dir.path(), "session.toml", &format!("[cell]\ndesign = {file:?}\n"));
+    let loaded = folio::config::ConsoleConfig::load_layered(&[config]).unwrap();
+    assert_eq!(loaded.cell.load().unwrap(), Some(design));
+
+    let broken = write(dir.path(), "broken.json", "{\"frame_board\": 3}");
+    let config = write(dir.path(), "broken.toml", &format!("[cell]\ndesign = {broken:?}\n"));
+    let refused = folio::config::ConsoleConfig::load_layered(&[config]).unwrap_err();
+    assert!(
+        refused.contains("broken.toml: cell.design: ") && refused.contains("broken.json: not a cell design"),
+        "checked at start, naming both files: {refused}"
+    );
+    let gone = dir.path().join("gone.json");
+    let config = write(dir.path(), "gone.toml", &format!("[cell]\ndesign = {gone:?}\n"));
+    let refused = folio::config::ConsoleConfig::load_layered(&[config]).unwrap_err();
+    assert!(refused.contains("gone.json: no such file"), "{refused}");
+}

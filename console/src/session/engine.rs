@@ -401,11 +401,15 @@ impl Engine {
         if let Some(design) = &self.design {
             return Ok(design.clone());
         }
-        let cell = self
-            .cell
-            .as_mut()
-            .ok_or("this camera source has no cell design: calibrate with the virtual workcell, or keep a calibration.json in the workspace")?;
-        let design = cell.design().map_err(|e| e.to_string())?;
+        let design = match (self.config.cell.load()?, self.cell.as_mut()) {
+            (Some(design), _) => design,
+            (None, Some(cell)) => cell.design().map_err(|e| e.to_string())?,
+            (None, None) => {
+                return Err(
+                    "no cell design: name the cell's design file in cell.design (docs/operator-guide.md)".into(),
+                )
+            }
+        };
         self.design = Some(design.clone());
         Ok(design)
     }
