@@ -833,7 +833,7 @@ impl Engine {
             .collect::<Vec<_>>()
             .join(", ");
         Ok(format!(
-            "bench: {} trials, {rate}; report in {}",
+            "{} trials, {rate}; report in {}",
             run.trials.len(),
             dir.display()
         ))
