@@ -6,19 +6,19 @@
 //! A placement is begun in the store before the robot moves and finished only when the
 //! pick and place ended by itself; a stop, a lost connection or any error interrupts it, so
 //! a stopped placement is never taken for a finished one.
+//!
+//! Here: the commands, the devices, calibration, detection and guidance; `placing` holds the
+//! placements and their measure, `view_of` the view built for the panes.
+
+mod placing;
+mod view_of;
 
 use crate::config::{CameraConfig, ConsoleConfig};
-use crate::session::picture::{picture_of, table_picture};
-use crate::session::store::{
-    DecisionKind, PlacementId, PlacementStatus, SessionId, SessionMode, SessionState, SessionStore, StoredPose,
-};
-use crate::session::view::{
-    CalibrationView, CameraView, FragmentStatus, FragmentView, Link, ProjectorView, RobotView, SessionView,
-};
+use crate::session::store::{DecisionKind, SessionId, SessionMode, SessionState, SessionStore, StoredPose};
+use crate::session::view::Link;
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::{Message, Reply, Scene};
 use folio_core::overlay_client::OverlayClient;
-use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord};
 use folio_core::CalibrationFile;
 use folio_eval::bench::{run_bench, BenchConfig};
 use folio_eval::damage::DamageLevel;
@@ -26,15 +26,11 @@ use folio_eval::documents::discover_documents;
 use folio_eval::experiment::Experiment;
 use folio_eval::tear::TearParams;
 use folio_robot::motion::arm::{CellAddresses, Sample, StopHandle};
-use folio_robot::pick_place::executor::{Cell, Stage};
-use folio_robot::pick_place::PickPlaceConfig;
-use folio_robot::wiring::{sensor_distance_m, VALVE_OUTPUT};
 use folio_vision::cache::FeatureCache;
 use folio_vision::frame_source::FrameSource;
 use folio_workcell::calibrate::{calibrate, next_frame, CellDesign};
 use folio_workcell::pipeline::{Located, Pipeline};
 use folio_workcell::remote_cell::RemoteCell;
-use nalgebra::Point2;
 use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;
@@ -111,11 +107,6 @@ impl Command {
             Self::Reconnect => "reconnecting".into(),
             Self::Bench => "bench".into(),
         }
-    }
-
-    /// Whether it moves the robot.
-    pub fn moves_robot(&self) -> bool {
-        matches!(self, Self::Calibrate | Self::RobotPlace(_) | Self::PlaceAll)
     }
 }
 
@@ -563,215 +554,6 @@ impl Engine {
         ))
     }
 
-    /// A fresh connection to the robot, its stop handle in the stop slot. Each motion gets
-    /// its own, since a connection left idle holds a backlog of old RTDE samples.
-    fn connect_robot(&mut self) -> Result<Cell, Failure> {
-        match Cell::connect(self.robot_addresses(), ROBOT_CONNECT_TIMEOUT) {
-            Ok(cell) => {
-                *self.stop.lock().unwrap_or_else(|p| p.into_inner()) = Some(cell.stop_handle());
-                self.robot_link = Link::Up;
-                Ok(cell)
-            }
-            Err(error) => {
-                self.robot_link = Link::Down(error.to_string());
-                Err(format!(
-                    "the robot at {} is not reachable: {error}",
-                    self.config.robot.host
-                ))
-            }
-        }
-    }
-
-    /// Whether the calibration has every part the robot needs.
-    fn robot_calibrated(&self) -> bool {
-        self.calibration
-            .as_ref()
-            .is_some_and(|c| c.camera.is_some() && c.table.is_some() && c.robot.is_some())
-    }
-
-    fn robot_place(&mut self, k: usize, progress: &Progress, cancel: &CancelToken) -> Result<String, Failure> {
-        if !self.robot_calibrated() {
-            return Err("no motion without a calibration of camera, table and robot: press c".into());
-        }
-        let state = self.state()?;
-        if state.placed().contains(&k) {
-            return Err(format!("fragment {k} is placed already (u undoes it)"));
-        }
-        let interrupted = state
-            .placements
-            .iter()
-            .rev()
-            .find(|p| p.record.fragment == k)
-            .is_some_and(|p| p.status == PlacementStatus::Interrupted);
-        if self.guided.as_ref().is_none_or(|(g, _)| *g != k) {
-            self.guide(k)?;
-        }
-        let before = self
-            .guided
-            .as_ref()
-            .map(|(_, frame)| frame.clone())
-            .ok_or("no frame before the placement")?;
-        let located = self.located(k)?.clone();
-        let limits = self.config.robot.motion_limits();
-        let config = PickPlaceConfig {
-            travel_speed: PickPlaceConfig::default().travel_speed.min(limits.max_speed),
-            descent_speed: PickPlaceConfig::default().descent_speed.min(limits.max_speed),
-            acceleration: PickPlaceConfig::default().acceleration.min(limits.max_acceleration),
-            limits,
-            ..PickPlaceConfig::default()
-        };
-        let frame_size = [before.cols(), before.rows()];
-        let plan = self
-            .pipeline(frame_size)?
-            .robot_plan(&located.record, &located.template_t_frame, &config)
-            .map_err(|e| e.to_string())?;
-        let area = *self.pipeline(frame_size)?.area();
-        let record = PlacementRecord {
-            fragment: k,
-            template_t_frame: located.template_t_frame,
-            target: area.target_of(&located.template_t_frame, located.record.centroid_point()),
-            placed_by: PlacedBy::Robot,
-            error: None,
-        };
-        let mut cell = self.connect_robot()?;
-        let placement = self
-            .store
-            .begin_placement(self.session, &record)
-            .map_err(|e| e.to_string())?;
-        // A fragment still on the cup after an interruption is carried on from where it is.
-        let from = match cell.last_sample() {
-            Some(sample) if interrupted && sample.digital_outputs & (1 << VALVE_OUTPUT) != 0 => Stage::Holding {
-                air_on_at_m: sensor_distance_m(sample.analog_input0),
-            },
-            _ => Stage::Idle,
-        };
-        self.robot_activity = format!("placing fragment {k}");
-        let outcome = cell.resume_job(&plan, from, progress, cancel);
-        self.robot_activity = "idle".into();
-        self.last_sample = cell.last_sample();
-        if let Err(error) = outcome {
-            let why = if error.was_stopped() {
-                format!("stopped: {error}")
-            } else {
-                error.to_string()
-            };
-            self.store
-                .interrupt_placement(placement, &why)
-                .map_err(|e| e.to_string())?;
-            return Err(format!("fragment {k}'s placement was interrupted: {why}"));
-        }
-        self.measure_and_finish(k, placement, &before, "by the robot")
-    }
-
-    fn hand_placed(&mut self, k: usize) -> Result<String, Failure> {
-        let located = self.located(k)?.clone();
-        let Some((guided, before)) = self.guided.clone() else {
-            return Err(format!("show fragment {k}'s target first (Enter), then place it"));
-        };
-        if guided != k {
-            return Err(format!("the projector shows fragment {guided}'s target, not {k}'s"));
-        }
-        let area = *self.pipeline([before.cols(), before.rows()])?.area();
-        let record = PlacementRecord {
-            fragment: k,
-            template_t_frame: located.template_t_frame,
-            target: area.target_of(&located.template_t_frame, located.record.centroid_point()),
-            placed_by: PlacedBy::Hand,
-            error: None,
-        };
-        let placement = self
-            .store
-            .begin_placement(self.session, &record)
-            .map_err(|e| e.to_string())?;
-        self.measure_and_finish(k, placement, &before, "by hand")
-    }
-
-    /// The error of the fragment placed since `before`, as the camera sees it; `None` when
-    /// it is not seen in the reconstruction area.
-    fn measure(&mut self, before: &Mat) -> Result<Option<PlacementError>, Failure> {
-        self.show(Scene::default(), "nothing")?;
-        let after = self.grab()?;
-        let measured = self
-            .pipeline([after.cols(), after.rows()])?
-            .measure(&after, before)
-            .map_err(|e| e.to_string())?;
-        Ok(measured.map(|m| m.error))
-    }
-
-    /// Clears the projection, measures where fragment `k` lies now against the frame
-    /// `before` its placement, and finishes `placement` with that error.
-    fn measure_and_finish(
-        &mut self,
-        k: usize,
-        placement: PlacementId,
-        before: &Mat,
-        by: &str,
-    ) -> Result<String, Failure> {
-        // The fragment is down whatever the check finds: a check that fails is said, and the
-        // placement is finished without a measure rather than left under way.
-        let error = match self.measure(before) {
-            Ok(measured) => measured,
-            Err(why) => {
-                tracing::warn!("fragment {k}'s placement could not be measured: {why}");
-                None
-            }
-        };
-        self.store
-            .finish_placement(placement, error)
-            .map_err(|e| e.to_string())?;
-        self.guided = None;
-        Ok(match error {
-            Some(e) => format!(
-                "fragment {k} placed {by}: {:.2} mm, {:.2} deg off",
-                e.distance_mm, e.angle_deg
-            ),
-            None => format!("fragment {k} placed {by}; the camera did not find it in the reconstruction area"),
-        })
-    }
-
-    fn undo(&mut self, k: usize) -> Result<String, Failure> {
-        let state = self.state()?;
-        let placement = state
-            .placements
-            .iter()
-            .rev()
-            .find(|p| p.record.fragment == k && p.status == PlacementStatus::Placed)
-            .ok_or_else(|| format!("fragment {k} is not placed"))?;
-        self.store
-            .undo_placement(placement.id, "undone by the operator")
-            .map_err(|e| e.to_string())?;
-        Ok(format!(
-            "fragment {k}'s placement undone: take it off the reconstruction area"
-        ))
-    }
-
-    fn place_all(&mut self, progress: &Progress, cancel: &CancelToken) -> Result<String, Failure> {
-        let state = self.state()?;
-        let placed = state.placed();
-        let skipped: Vec<usize> = state
-            .decisions
-            .iter()
-            .filter(|d| d.kind == DecisionKind::Skip)
-            .filter_map(|d| d.fragment)
-            .collect();
-        let waiting: Vec<usize> = self
-            .located
-            .keys()
-            .copied()
-            .filter(|k| !placed.contains(k) && !skipped.contains(k))
-            .collect();
-        let mut done = 0;
-        for k in &waiting {
-            if cancel.is_cancelled() {
-                return Err(format!("automatic placement stopped after {done} of {}", waiting.len()));
-            }
-            let said = self.robot_place(*k, progress, cancel)?;
-            tracing::info!("{said}");
-            done += 1;
-        }
-        Ok(format!("{done} fragments placed"))
-    }
-
     fn next_template(&mut self) -> Result<String, Failure> {
         let state = self.state()?;
         let names = &state.summary.templates;
@@ -880,161 +662,6 @@ impl Engine {
             );
         }
         Ok(())
-    }
-
-    /// The view of everything, as the panes draw it.
-    pub fn view(&self) -> Result<SessionView, Failure> {
-        let state = self.state()?;
-        let (active, _) = self.active_template().unwrap_or((0, PathBuf::new()));
-        let skipped: Vec<usize> = state
-            .decisions
-            .iter()
-            .filter(|d| d.kind == DecisionKind::Skip)
-            .filter_map(|d| d.fragment)
-            .collect();
-        let mut fragments = Vec::new();
-        for record in &state.fragments {
-            let k = record.index;
-            let last = state.placements.iter().rev().find(|p| p.record.fragment == k);
-            let pose = state.poses.get(&k);
-            let status = match last.map(|p| p.status) {
-                Some(PlacementStatus::Placed) => FragmentStatus::Placed,
-                Some(PlacementStatus::Interrupted | PlacementStatus::InProgress) => FragmentStatus::Interrupted,
-                _ if skipped.contains(&k) => FragmentStatus::Skipped,
-                _ if pose.is_some() => FragmentStatus::Located,
-                _ => FragmentStatus::NotLocated,
-            };
-            let located = self.located.get(&k);
-            let target = match (&self.pipeline, pose) {
-                (Some(pipeline), Some(pose)) => {
-                    let t = pipeline
-                        .area()
-                        .target_of(&pose.template_t_frame, record.centroid_point());
-                    let turn = pipeline
-                        .hand_move(record, &pose.template_t_frame)
-                        .map_or(f64::NAN, |m| m.turn_rad.to_degrees());
-                    Some(([t.centre_m[0] * 1e3, t.centre_m[1] * 1e3], turn))
-                }
-                _ => None,
-            };
-            fragments.push(FragmentView {
-                index: k,
-                status,
-                area_px: record.area_px,
-                pose: pose.map(|p| (p.template_t_frame.angle_rad().to_degrees(), p.template_t_frame.scale())),
-                target,
-                verification: pose.map(|p| p.score),
-                method: pose.map(|p| p.method.clone()).unwrap_or_default(),
-                error: last.and_then(|p| p.record.error),
-                placed_by: last
-                    .filter(|p| p.status == PlacementStatus::Placed)
-                    .map(|p| match p.record.placed_by {
-                        PlacedBy::Robot => "robot".to_string(),
-                        PlacedBy::Hand => "hand".to_string(),
-                    }),
-                note: last.and_then(|p| p.note.clone()),
-                cutout: located
-                    .filter(|l| !l.cutout.empty())
-                    .and_then(|l| picture_of(&l.cutout, PREVIEW_PX).ok()),
-                target_region: match (&self.pipeline, located) {
-                    (Some(pipeline), Some(l)) => crate::session::picture::target_region(pipeline, l, PREVIEW_PX).ok(),
-                    _ => None,
-                },
-            });
-        }
-        let table = self
-            .last_frame
-            .as_ref()
-            .and_then(|frame| table_picture(frame, &state.fragments, &self.targets_in_frame(), &state.placed()).ok());
-        let sample = self.last_sample;
-        let limits = self.config.robot.motion_limits();
-        Ok(SessionView {
-            session: Some(self.session),
-            templates: state.summary.templates.clone(),
-            active_template: active,
-            mode: state.summary.mode,
-            fragments,
-            table,
-            robot: RobotView {
-                address: self.config.robot.host.to_string(),
-                link: self.robot_link.clone(),
-                activity: self.robot_activity.clone(),
-                tcp: sample.map(|s| s.tcp),
-                air: sample.map(|s| s.digital_outputs & (1 << VALVE_OUTPUT) != 0),
-                limits: (limits.max_speed, limits.max_acceleration),
-            },
-            projector: ProjectorView {
-                socket: self.config.projector.socket_path().display().to_string(),
-                link: self.projector_link.clone(),
-                scene: self.scene.clone(),
-            },
-            camera: CameraView {
-                source: self.camera.describe(),
-                link: self.camera_link.clone(),
-            },
-            calibration: calibration_view(self.calibration.as_ref(), self.calibrated_at, self.robot_calibrated()),
-        })
-    }
-}
-
-impl Engine {
-    /// Each located fragment's target centroid in camera-frame pixels.
-    fn targets_in_frame(&self) -> Vec<(usize, Point2<f64>)> {
-        let Some(pipeline) = &self.pipeline else {
-            return Vec::new();
-        };
-        let Ok(map) = pipeline.map() else {
-            return Vec::new();
-        };
-        self.located
-            .values()
-            .filter_map(|l| {
-                let target = pipeline
-                    .area()
-                    .target_of(&l.template_t_frame, l.record.centroid_point());
-                let pixel = map
-                    .pixel_of_table(Point2::new(target.centre_m[0], target.centre_m[1]))
-                    .ok()?;
-                Some((l.record.index, pixel))
-            })
-            .collect()
-    }
-}
-
-/// The calibration pane's data.
-fn calibration_view(file: Option<&CalibrationFile>, at: Option<SystemTime>, valid: bool) -> CalibrationView {
-    let Some(file) = file else {
-        return CalibrationView::default();
-    };
-    let mut residuals = Vec::new();
-    if let Some(camera) = &file.camera {
-        residuals.push(("camera RMS".into(), format!("{:.3} px", camera.rms_px)));
-    }
-    if let Some(robot) = &file.robot {
-        residuals.push((
-            "hand-eye RMS".into(),
-            format!("{:.3} mm, {:.3} deg", robot.rms_translation_mm, robot.rms_rotation_deg),
-        ));
-    }
-    if let Some(projector) = &file.projector {
-        residuals.push(("projector RMS".into(), format!("{:.3} px", projector.rms_px)));
-    }
-    let age = at.and_then(|t| t.elapsed().ok()).map(|d| match d.as_secs() {
-        s if s < 120 => format!("{s} s old"),
-        s if s < 7200 => format!("{} min old", s / 60),
-        s if s < 172_800 => format!("{} h old", s / 3600),
-        s => format!("{} days old", s / 86_400),
-    });
-    CalibrationView {
-        parts: vec![
-            ("camera".into(), file.camera.is_some()),
-            ("table".into(), file.table.is_some()),
-            ("projector".into(), file.projector.is_some()),
-            ("robot".into(), file.robot.is_some()),
-        ],
-        age,
-        residuals,
-        valid,
     }
 }
 
