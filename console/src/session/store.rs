@@ -273,6 +273,15 @@ pub struct SessionState {
 }
 
 impl SessionState {
+    /// The fragment indices the operator skipped.
+    pub fn skipped(&self) -> Vec<usize> {
+        self.decisions
+            .iter()
+            .filter(|d| d.kind == DecisionKind::Skip)
+            .filter_map(|d| d.fragment)
+            .collect()
+    }
+
     /// The fragment indices placed and not undone.
     pub fn placed(&self) -> Vec<usize> {
         self.placements

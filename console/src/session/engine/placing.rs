@@ -3,7 +3,7 @@
 //! placement of every located fragment.
 
 use super::{Engine, Failure, ROBOT_CONNECT_TIMEOUT};
-use crate::session::store::{DecisionKind, PlacementId, PlacementStatus};
+use crate::session::store::{PlacementId, PlacementStatus};
 use crate::session::view::Link;
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::Scene;
@@ -205,12 +205,7 @@ impl Engine {
     pub(super) fn place_all(&mut self, progress: &Progress, cancel: &CancelToken) -> Result<String, Failure> {
         let state = self.state()?;
         let placed = state.placed();
-        let skipped: Vec<usize> = state
-            .decisions
-            .iter()
-            .filter(|d| d.kind == DecisionKind::Skip)
-            .filter_map(|d| d.fragment)
-            .collect();
+        let skipped = state.skipped();
         let waiting: Vec<usize> = self
             .located
             .keys()

@@ -3,7 +3,7 @@
 
 use super::{Engine, Failure, PREVIEW_PX};
 use crate::session::picture::{picture_of, table_picture, target_region};
-use crate::session::store::{DecisionKind, PlacementStatus};
+use crate::session::store::PlacementStatus;
 use crate::session::view::{
     CalibrationView, CameraView, FragmentStatus, FragmentView, ProjectorView, RobotView, SessionView,
 };
@@ -20,12 +20,7 @@ impl Engine {
     pub fn view(&self) -> Result<SessionView, Failure> {
         let state = self.state()?;
         let (active, _) = self.active_template().unwrap_or((0, PathBuf::new()));
-        let skipped: Vec<usize> = state
-            .decisions
-            .iter()
-            .filter(|d| d.kind == DecisionKind::Skip)
-            .filter_map(|d| d.fragment)
-            .collect();
+        let skipped = state.skipped();
         let mut fragments = Vec::new();
         for record in &state.fragments {
             let k = record.index;
