@@ -247,11 +247,8 @@ pub fn run_demo(
         ));
         placements.push(DemoPlacement {
             record: PlacementRecord {
-                fragment: next.record.index,
-                template_t_frame: next.template_t_frame,
-                target: area.target_of(&next.template_t_frame, next.record.centroid_point()),
-                placed_by,
                 error: measured.map(|m| m.error),
+                ..pipeline.placement_record(next, placed_by)
             },
             piece,
             true_error,

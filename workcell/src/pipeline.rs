@@ -11,7 +11,7 @@ use crate::layout::TableRect;
 use crate::WorkcellError;
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::Scene;
-use folio_core::placement::PlacementError;
+use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord};
 use folio_core::reconstruction::ReconstructionArea;
 use folio_core::{CalibrationFile, FragmentRecord, Similarity2};
 use folio_robot::pick_place::{plan, PickPlaceConfig, PickPlacePlan};
@@ -241,6 +241,19 @@ impl Pipeline {
             .pick_and_place(&self.file, record, template_t_frame, self.site.paper_thickness_m)
             .map_err(|e| WorkcellError::Invalid(e.to_string()))?;
         plan(&poses.pick, &poses.place, config).map_err(|e| WorkcellError::Robot(e.to_string()))
+    }
+
+    /// The record of placing `located` at its target, by `placed_by`, not measured yet.
+    pub fn placement_record(&self, located: &Located, placed_by: PlacedBy) -> PlacementRecord {
+        PlacementRecord {
+            fragment: located.record.index,
+            template_t_frame: located.template_t_frame,
+            target: self
+                .area
+                .target_of(&located.template_t_frame, located.record.centroid_point()),
+            placed_by,
+            error: None,
+        }
     }
 
     /// The move a person makes to put `record` (located at `template_t_frame`) on its

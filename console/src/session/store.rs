@@ -282,6 +282,11 @@ impl SessionState {
             .collect()
     }
 
+    /// Fragment `fragment`'s latest placement, whatever its status.
+    pub fn last_placement(&self, fragment: usize) -> Option<&StoredPlacement> {
+        self.placements.iter().rev().find(|p| p.record.fragment == fragment)
+    }
+
     /// The fragment indices placed and not undone.
     pub fn placed(&self) -> Vec<usize> {
         self.placements

@@ -55,6 +55,21 @@ impl Default for PickPlaceConfig {
     }
 }
 
+impl PickPlaceConfig {
+    /// The default heights and timing with speeds and acceleration slowed to fit `limits`,
+    /// which become the plan's limits.
+    pub fn within(limits: MotionLimits) -> Self {
+        let default = Self::default();
+        Self {
+            travel_speed: default.travel_speed.min(limits.max_speed),
+            descent_speed: default.descent_speed.min(limits.max_speed),
+            acceleration: default.acceleration.min(limits.max_acceleration),
+            limits,
+            ..default
+        }
+    }
+}
+
 /// A checked plan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PickPlacePlan {
@@ -237,6 +252,35 @@ pub fn plan(pick: &TablePose, place: &TablePose, config: &PickPlaceConfig) -> Re
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_config_within_tighter_limits_is_slowed_to_them_and_plans() {
+        let limits = MotionLimits {
+            max_speed: 0.01,
+            max_acceleration: 0.3,
+            ..MotionLimits::default()
+        };
+        let config = PickPlaceConfig::within(limits);
+        assert_eq!(
+            (config.travel_speed, config.descent_speed, config.acceleration),
+            (0.01, 0.01, 0.3)
+        );
+        assert_eq!(config.limits, limits);
+        assert_eq!(
+            PickPlaceConfig::within(MotionLimits::default()),
+            PickPlaceConfig::default()
+        );
+        let pose = |x: f64| TablePose {
+            position: [x, -0.25, 0.0002],
+            yaw_rad: 0.0,
+        };
+        assert!(plan(&pose(0.2), &pose(0.3), &config).is_ok());
+        let too_fast = PickPlaceConfig {
+            limits,
+            ..PickPlaceConfig::default()
+        };
+        assert!(plan(&pose(0.2), &pose(0.3), &too_fast).is_err());
+    }
 
     #[test]
     fn a_carry_over_the_base_goes_round_it() {

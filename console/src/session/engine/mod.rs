@@ -324,9 +324,9 @@ impl Engine {
         self.store.load(self.session).map_err(|e| e.to_string())
     }
 
-    fn active_template(&self) -> Result<(usize, PathBuf), Failure> {
+    /// The session's active template in `state`: its position and its file.
+    fn active_template(&self, state: &SessionState) -> Result<(usize, PathBuf), Failure> {
         let templates = &self.config.session.templates;
-        let state = self.state()?;
         let names = &state.summary.templates;
         let active = state
             .decisions
@@ -461,7 +461,7 @@ impl Engine {
                 .clone()
                 .ok_or("the cell is not calibrated: press c to calibrate")?;
             let site = self.design()?.site;
-            let (_, path) = self.active_template()?;
+            let (_, path) = self.active_template(&self.state()?)?;
             let reference = folio_vision::images::read_bgr(&path).map_err(|e| e.to_string())?;
             let name = path.display().to_string();
             let pipeline = Pipeline::new(file, site, &reference, &name, folio_vision::DEFAULT_METHOD, frame_size)
@@ -474,8 +474,8 @@ impl Engine {
     fn detect(&mut self, progress: &Progress, cancel: &CancelToken) -> Result<String, Failure> {
         self.show(Scene::default(), "nothing")?;
         let frame = self.grab()?;
-        let (active, _) = self.active_template()?;
         let state = self.state()?;
+        let (active, _) = self.active_template(&state)?;
         let first_index = state.fragments.iter().map(|f| f.index).max().unwrap_or(0);
         let pipeline = self.pipeline([frame.cols(), frame.rows()])?;
         progress.say("segmenting the detection area");
@@ -560,7 +560,7 @@ impl Engine {
         if names.len() < 2 {
             return Err("the session has one template".into());
         }
-        let (active, _) = self.active_template()?;
+        let (active, _) = self.active_template(&state)?;
         let next = names
             .get((active + 1) % names.len())
             .cloned()

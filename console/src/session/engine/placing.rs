@@ -7,7 +7,7 @@ use crate::session::store::{PlacementId, PlacementStatus};
 use crate::session::view::Link;
 use folio_core::job::{CancelToken, Progress};
 use folio_core::overlay::Scene;
-use folio_core::placement::{PlacedBy, PlacementError, PlacementRecord};
+use folio_core::placement::{PlacedBy, PlacementError};
 use folio_robot::pick_place::executor::{Cell, Stage};
 use folio_robot::pick_place::PickPlaceConfig;
 use folio_robot::wiring::{sensor_distance_m, VALVE_OUTPUT};
@@ -55,10 +55,7 @@ impl Engine {
             return Err(format!("fragment {k} is placed already (u undoes it)"));
         }
         let interrupted = state
-            .placements
-            .iter()
-            .rev()
-            .find(|p| p.record.fragment == k)
+            .last_placement(k)
             .is_some_and(|p| p.status == PlacementStatus::Interrupted);
         if self.guided.as_ref().is_none_or(|(g, _)| *g != k) {
             self.guide(k)?;
@@ -69,27 +66,12 @@ impl Engine {
             .map(|(_, frame)| frame.clone())
             .ok_or("no frame before the placement")?;
         let located = self.located(k)?.clone();
-        let limits = self.config.robot.motion_limits();
-        let config = PickPlaceConfig {
-            travel_speed: PickPlaceConfig::default().travel_speed.min(limits.max_speed),
-            descent_speed: PickPlaceConfig::default().descent_speed.min(limits.max_speed),
-            acceleration: PickPlaceConfig::default().acceleration.min(limits.max_acceleration),
-            limits,
-            ..PickPlaceConfig::default()
-        };
-        let frame_size = [before.cols(), before.rows()];
-        let plan = self
-            .pipeline(frame_size)?
+        let config = PickPlaceConfig::within(self.config.robot.motion_limits());
+        let pipeline = self.pipeline([before.cols(), before.rows()])?;
+        let plan = pipeline
             .robot_plan(&located.record, &located.template_t_frame, &config)
             .map_err(|e| e.to_string())?;
-        let area = *self.pipeline(frame_size)?.area();
-        let record = PlacementRecord {
-            fragment: k,
-            template_t_frame: located.template_t_frame,
-            target: area.target_of(&located.template_t_frame, located.record.centroid_point()),
-            placed_by: PlacedBy::Robot,
-            error: None,
-        };
+        let record = pipeline.placement_record(&located, PlacedBy::Robot);
         let mut cell = self.connect_robot()?;
         let placement = self
             .store
@@ -128,14 +110,9 @@ impl Engine {
         if guided != k {
             return Err(format!("the projector shows fragment {guided}'s target, not {k}'s"));
         }
-        let area = *self.pipeline([before.cols(), before.rows()])?.area();
-        let record = PlacementRecord {
-            fragment: k,
-            template_t_frame: located.template_t_frame,
-            target: area.target_of(&located.template_t_frame, located.record.centroid_point()),
-            placed_by: PlacedBy::Hand,
-            error: None,
-        };
+        let record = self
+            .pipeline([before.cols(), before.rows()])?
+            .placement_record(&located, PlacedBy::Hand);
         let placement = self
             .store
             .begin_placement(self.session, &record)

@@ -19,12 +19,12 @@ impl Engine {
     /// The view of everything, as the panes draw it.
     pub fn view(&self) -> Result<SessionView, Failure> {
         let state = self.state()?;
-        let (active, _) = self.active_template().unwrap_or((0, PathBuf::new()));
+        let (active, _) = self.active_template(&state).unwrap_or((0, PathBuf::new()));
         let skipped = state.skipped();
         let mut fragments = Vec::new();
         for record in &state.fragments {
             let k = record.index;
-            let last = state.placements.iter().rev().find(|p| p.record.fragment == k);
+            let last = state.last_placement(k);
             let pose = state.poses.get(&k);
             let status = match last.map(|p| p.status) {
                 Some(PlacementStatus::Placed) => FragmentStatus::Placed,
