@@ -65,6 +65,12 @@ fn a_session_survives_a_kill_during_a_robot_placement_and_finishes() {
     console.wait_idle();
     console.keys(&["h"]);
     console.wait_log(&format!("fragment {by_hand} placed by hand"), PLACEMENT);
+    console.wait_idle();
+    console.keys(&["h"]);
+    console.wait_log(
+        &format!("fragment {by_hand} is placed already"),
+        Duration::from_secs(30),
+    );
 
     // The third robot placement is killed as soon as the gripper holds its fragment.
     console.select(killed);

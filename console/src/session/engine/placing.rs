@@ -103,6 +103,9 @@ impl Engine {
     }
 
     pub(super) fn hand_placed(&mut self, k: usize) -> Result<String, Failure> {
+        if self.state()?.placed().contains(&k) {
+            return Err(format!("fragment {k} is placed already (u undoes it)"));
+        }
         let located = self.located(k)?.clone();
         let Some((guided, before)) = self.guided.clone() else {
             return Err(format!("show fragment {k}'s target first (Enter), then place it"));
