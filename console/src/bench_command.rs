@@ -13,7 +13,7 @@ use crate::soak_bench_command::{self, SoakBenchArgs};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use folio_eval::bench::{run_bench, single_threaded_opencv, BenchConfig};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::{discover_documents, select_documents};
 use folio_eval::experiment::Experiment;
 use folio_eval::tear::TearParams;
@@ -37,6 +37,10 @@ pub struct BenchArgs {
     /// Methods to compare (comma separated); see `folio methods`.
     #[arg(long, value_delimiter = ',', default_value = "sift-bf,cascade-aliked")]
     methods: Vec<String>,
+    /// The family of damage filters: classic (burn, stain, crumple; what the methods were
+    /// developed on) or archival (water, ageing, fading, loss, tape, camera; held out).
+    #[arg(long, default_value = "classic")]
+    family: DamageFamily,
     /// Damage levels (comma separated): none, medium, strong, very-strong.
     #[arg(long, value_delimiter = ',', default_value = "none,medium,strong,very-strong")]
     levels: Vec<DamageLevel>,
@@ -96,6 +100,7 @@ fn run_matchers(args: BenchArgs) -> anyhow::Result<ExitCode> {
     let config = BenchConfig {
         documents,
         methods: args.methods,
+        family: args.family,
         levels: args.levels,
         experiments: args.experiments,
         fragments_per_document: args.fragments,

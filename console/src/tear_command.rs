@@ -4,7 +4,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::{load_page, Document};
 use folio_eval::tear::TearParams;
 use folio_eval::test_set::{torn_test_set, TestSetSettings};
@@ -28,6 +28,10 @@ pub struct TearArgs {
     /// Damage level: none, medium, strong, very-strong.
     #[arg(long, default_value = "none")]
     level: DamageLevel,
+    /// Damage family: classic (burn, stain, crumple) or archival (water, ageing, fading,
+    /// loss, tape, camera).
+    #[arg(long, default_value = "classic")]
+    family: DamageFamily,
     /// Turn fragment k by the k-th angle of the rotation experiment (0°, 36°, ...).
     #[arg(long)]
     rotate: bool,
@@ -51,6 +55,7 @@ pub fn run(args: TearArgs) -> anyhow::Result<ExitCode> {
     write_png(&args.out.join("template.png"), &page)?;
     let settings = TestSetSettings {
         count: args.count,
+        family: args.family,
         level: args.level,
         rotate: args.rotate,
         seed: args.seed,

@@ -8,7 +8,7 @@
 
 use folio_core::job::{CancelToken, Progress};
 use folio_eval::bench::{run_bench_with, single_threaded_opencv, BenchConfig};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::discover_documents;
 use folio_eval::experiment::Experiment;
 use folio_eval::metrics::Grade;
@@ -58,6 +58,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let config = BenchConfig {
         documents: discover_documents(&references)?,
         methods: Vec::new(),
+        family: DamageFamily::Classic,
         levels: levels.clone(),
         experiments: vec![experiment],
         fragments_per_document: 3,

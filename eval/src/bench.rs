@@ -3,7 +3,7 @@
 //! page's template, recording the pose errors. Documents run in parallel; each thread owns
 //! its documents' template indexes.
 
-use crate::damage::{apply_damage, Damage, DamageLevel, MediumVariant};
+use crate::damage::{apply_damage, Damage, DamageFamily, DamageLevel, MediumVariant};
 use crate::documents::{load_page, template_of, Document};
 use crate::error::EvalError;
 use crate::experiment::Experiment;
@@ -12,7 +12,7 @@ use crate::tear::{cut_fragments, TearParams};
 use folio_core::job::{CancelToken, Progress};
 use folio_core::Similarity2;
 use folio_vision::cache::FeatureCache;
-use folio_vision::{method_by_name, FragmentImage, Matcher, TemplateIndex};
+use folio_vision::{method_by_name, FragmentImage, Matcher, StageRun, TemplateIndex};
 use opencv::core::{self, Mat};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -28,6 +28,8 @@ pub struct BenchConfig {
     pub documents: Vec<Document>,
     /// Method names, as `folio locate --method` takes them.
     pub methods: Vec<String>,
+    /// The family of damage filters.
+    pub family: DamageFamily,
     /// Damage levels.
     pub levels: Vec<DamageLevel>,
     /// Experiments.
@@ -57,6 +59,9 @@ pub struct Trial {
     pub fragment: usize,
     /// The fragment's area on an A4 page, cm².
     pub fragment_area_cm2: f64,
+    /// The family of the damage.
+    #[serde(default)]
+    pub family: DamageFamily,
     /// Damage level.
     pub level: DamageLevel,
     /// Which medium variant (medium level only).
@@ -81,6 +86,9 @@ pub struct Trial {
     pub verification: Option<f64>,
     /// Time to locate, milliseconds.
     pub ms: f64,
+    /// The stages of a staged method as they ran, with their times.
+    #[serde(default)]
+    pub stages: Vec<StageRun>,
     /// Error text when the locate call failed.
     pub error: Option<String>,
 }
@@ -127,9 +135,12 @@ impl BenchConfig {
     }
 }
 
-/// The damage variant of fragment `index` at medium level: burn, stain, crumple in turn.
-pub fn medium_variant(index: usize) -> MediumVariant {
-    [MediumVariant::Burn, MediumVariant::Stain, MediumVariant::Crumple][index % 3]
+/// The damage variant of fragment `index` at medium level: the family's kinds in turn. A bench
+/// counts its fragments over all documents, so that every kind appears even when a document has
+/// fewer fragments than the family has kinds.
+pub fn medium_variant(family: DamageFamily, index: usize) -> MediumVariant {
+    let kinds = family.kinds();
+    kinds[index % kinds.len()]
 }
 
 /// The seed of a document's fragments in a run seeded with `seed`: the run's seed mixed with a
@@ -202,7 +213,8 @@ pub fn run_bench_with(
     let per_document: Vec<Vec<Trial>> = config
         .documents
         .par_iter()
-        .map(|document| run_document(config, document, matchers, cache, progress, cancel))
+        .enumerate()
+        .map(|(position, document)| run_document(config, position, document, matchers, cache, progress, cancel))
         .collect::<Result<_, _>>()?;
     Ok(BenchRun {
         methods,
@@ -215,6 +227,7 @@ pub fn run_bench_with(
 
 fn run_document(
     config: &BenchConfig,
+    position: usize,
     document: &Document,
     matchers: &[Box<dyn Matcher>],
     cache: &FeatureCache,
@@ -238,8 +251,9 @@ fn run_document(
     for (index, cut) in fragments.iter().enumerate() {
         let fragment_area_cm2 = cut.area_px / page_px * config.tear.page_area_cm2;
         for &level in &config.levels {
-            let variant = (level == DamageLevel::Medium).then(|| medium_variant(index));
-            let damage = Damage::for_level(level, medium_variant(index));
+            let kind = medium_variant(config.family, position * config.fragments_per_document + index);
+            let variant = (level == DamageLevel::Medium).then_some(kind);
+            let damage = Damage::for_level(config.family, level, kind);
             let damaged = apply_damage(&cut.rgba, &damage, damage_seed(seed, index, level))?;
             for &experiment in &config.experiments {
                 for value in experiment.values() {
@@ -257,6 +271,7 @@ fn run_document(
                         document,
                         index,
                         fragment_area_cm2,
+                        family: config.family,
                         level,
                         variant,
                         experiment,
@@ -290,6 +305,7 @@ struct Condition<'a> {
     document: &'a Document,
     index: usize,
     fragment_area_cm2: f64,
+    family: DamageFamily,
     level: DamageLevel,
     variant: Option<MediumVariant>,
     experiment: Experiment,
@@ -310,6 +326,7 @@ fn locate_trial(
         document_type: condition.document.document_type.clone(),
         fragment: condition.index,
         fragment_area_cm2: condition.fragment_area_cm2,
+        family: condition.family,
         level: condition.level,
         variant: condition.variant,
         experiment: condition.experiment,
@@ -322,12 +339,14 @@ fn locate_trial(
         inliers: 0,
         verification: None,
         ms: 0.0,
+        stages: Vec::new(),
         error: None,
     };
     let started = Instant::now();
     let result =
         FragmentImage::from_bgra(label, image).and_then(|fragment| index.locate(&fragment).map(|r| (fragment, r)));
     trial.ms = started.elapsed().as_secs_f64() * 1000.0;
+    trial.stages = index.last_stages();
     match result {
         Err(error) => trial.error = Some(error.to_string()),
         Ok((_, None)) => {}

@@ -1,7 +1,7 @@
-//! A contact sheet of sample fragments under every damage setting, so that a person can see
-//! that burns, stains and crumpling look like what they are named after.
+//! A contact sheet of sample fragments under every damage setting of a family, so that a person
+//! can see that each kind of damage looks like what it is named after.
 
-use crate::damage::{apply_damage, Damage, DamageLevel, MediumVariant};
+use crate::damage::{apply_damage, Damage, DamageFamily, DamageLevel};
 use crate::error::EvalError;
 use crate::tear::{cut_fragments, TearParams};
 use opencv::core::{self, Mat, Point, Rect, Scalar, Size};
@@ -15,39 +15,38 @@ const TILE_PX: i32 = 260;
 const LABEL_PX: i32 = 36;
 const ROW_LABEL_PX: i32 = 170;
 
-/// The damage settings shown, as (column title, damage).
-pub fn sheet_columns() -> Vec<(&'static str, Damage)> {
-    vec![
-        ("none", Damage::for_level(DamageLevel::None, MediumVariant::Burn)),
-        (
-            "medium: burn",
-            Damage::for_level(DamageLevel::Medium, MediumVariant::Burn),
-        ),
-        (
-            "medium: stain",
-            Damage::for_level(DamageLevel::Medium, MediumVariant::Stain),
-        ),
-        (
-            "medium: crumple",
-            Damage::for_level(DamageLevel::Medium, MediumVariant::Crumple),
-        ),
-        ("strong", Damage::for_level(DamageLevel::Strong, MediumVariant::Burn)),
-        (
-            "very strong",
-            Damage::for_level(DamageLevel::VeryStrong, MediumVariant::Burn),
-        ),
-    ]
+/// The damage settings shown for `family`, as (column title, damage): none, each of its kinds
+/// at the medium level, then strong and very strong.
+pub fn sheet_columns(family: DamageFamily) -> Vec<(String, Damage)> {
+    let first = family.kinds()[0];
+    let mut columns = vec![("none".to_string(), Damage::default())];
+    for &kind in family.kinds() {
+        columns.push((
+            format!("medium: {}", kind.name()),
+            Damage::for_level(family, DamageLevel::Medium, kind),
+        ));
+    }
+    columns.push((
+        "strong".to_string(),
+        Damage::for_level(family, DamageLevel::Strong, first),
+    ));
+    columns.push((
+        "very strong".to_string(),
+        Damage::for_level(family, DamageLevel::VeryStrong, first),
+    ));
+    columns
 }
 
 /// Writes a PNG with one row per `(label, page)`: a fragment torn from the page (the largest of
-/// three) under each setting of [`sheet_columns`], on a gray table.
+/// three) under each setting of [`sheet_columns`] for `family`, on a gray table.
 pub fn write_contact_sheet(
+    family: DamageFamily,
     pages: &[(String, Mat)],
     seed: u64,
     tear: &TearParams,
     path: &Path,
 ) -> Result<(), EvalError> {
-    let columns = sheet_columns();
+    let columns = sheet_columns(family);
     let width = ROW_LABEL_PX + TILE_PX * columns.len() as i32;
     let height = LABEL_PX + TILE_PX * pages.len() as i32;
     let mut sheet = Mat::new_rows_cols_with_default(height, width, core::CV_8UC3, Scalar::all(96.0))?;

@@ -25,6 +25,7 @@ pub mod locate_score;
 pub mod metrics;
 pub mod noise;
 pub mod report;
+pub mod report_breakdown;
 pub mod robot_bench;
 pub mod segmentation;
 pub mod soak;

@@ -11,6 +11,7 @@ use crate::documents::load_page;
 use crate::error::{io_error, EvalError};
 use crate::experiment::Experiment;
 use crate::metrics::{Grade, MODERATE_MAX_PX};
+use crate::report_breakdown::breakdown_markdown;
 use crate::study::{study_failure_rates, study_methods};
 use folio_core::stats;
 use plotters::prelude::*;
@@ -19,8 +20,18 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The method that the study calls plain SIFT, run in the same bench.
-pub const PLAIN_SIFT: &str = "sift-bf";
+/// The plain-SIFT baselines, in the order one is chosen for the comparison: `sift-flann` is
+/// the OpenCV-Python script's pipeline (SIFT, FLANN, ratio test, RANSAC), `sift-bf` the study's.
+const PLAIN_SIFTS: [&str; 2] = ["sift-flann", "sift-bf"];
+
+/// The plain SIFT that the best method is compared with: the first of [`PLAIN_SIFTS`] that
+/// ran (`sift-bf` when neither did, so that the report says what is missing).
+pub fn plain_sift(config: &BenchConfig) -> &'static str {
+    PLAIN_SIFTS
+        .into_iter()
+        .find(|baseline| config.methods.iter().any(|m| m == baseline))
+        .unwrap_or("sift-bf")
+}
 /// Methods that reproduce the study rather than compete with it.
 const BASELINES: [&str; 2] = ["sift-bf", "sift-flann"];
 /// Corner MAE beyond this is drawn at this value in the MAE plots (not found counts as it too).
@@ -163,7 +174,7 @@ pub fn summarise(config: &BenchConfig, run: &BenchRun) -> Summary {
                         .get(&(method.to_string(), "all".to_string(), level, experiment))
                         .copied()
                 };
-                let (Some(plain), Some(best_cell)) = (cell(PLAIN_SIFT), cell(best)) else {
+                let (Some(plain), Some(best_cell)) = (cell(plain_sift(config)), cell(best)) else {
                     continue;
                 };
                 let plain_sift_percent = plain.percent();
@@ -189,8 +200,8 @@ pub fn summarise(config: &BenchConfig, run: &BenchRun) -> Summary {
         .collect();
     Summary {
         best_overall_percent: best_method.as_deref().map(per_experiment).unwrap_or_default(),
-        plain_sift_overall_percent: if config.methods.iter().any(|m| m == PLAIN_SIFT) {
-            per_experiment(PLAIN_SIFT)
+        plain_sift_overall_percent: if config.methods.iter().any(|m| m == plain_sift(config)) {
+            per_experiment(plain_sift(config))
         } else {
             BTreeMap::new()
         },
@@ -273,7 +284,13 @@ impl BenchRun {
                 samples.push((document.name.clone(), load_page(document, config.template_px)?));
             }
         }
-        write_contact_sheet(&samples, config.seed, &config.tear, &dir.join("contact-sheet.png"))?;
+        write_contact_sheet(
+            config.family,
+            &samples,
+            config.seed,
+            &config.tear,
+            &dir.join("contact-sheet.png"),
+        )?;
         Ok(summary)
     }
 }
@@ -301,9 +318,10 @@ pub fn markdown_report(
     let _ = writeln!(out, "# Folio robustness benchmark\n");
     let _ = writeln!(
         out,
-        "{} documents, {} fragments each, levels {}, experiments {}; {} trials in {:.0} s. A trial fails when the corner MAE exceeds {MODERATE_MAX_PX} template px or no pose is returned. Cells read `rotation / scale` failure rate in %.\n",
+        "{} documents, {} fragments each, {} damage, levels {}, experiments {}; {} trials in {:.0} s. A trial fails when the corner MAE exceeds {MODERATE_MAX_PX} template px or no pose is returned. Cells read `rotation / scale` failure rate in %.\n",
         config.documents.len(),
         config.fragments_per_document,
+        config.family,
         config.levels.iter().map(|l| l.name()).collect::<Vec<_>>().join(", "),
         config.experiments.iter().map(|e| e.name()).collect::<Vec<_>>().join(", "),
         run.trials.len(),
@@ -374,7 +392,8 @@ pub fn markdown_report(
     if let Some(best) = &summary.best_method {
         let _ = writeln!(
             out,
-            "## Best method `{best}` against plain SIFT (`{PLAIN_SIFT}`), all documents\n"
+            "## Best method `{best}` against plain SIFT (`{}`), all documents\n",
+            plain_sift(config)
         );
         let _ = writeln!(
             out,
@@ -409,6 +428,7 @@ pub fn markdown_report(
         }
         let _ = writeln!(out);
     }
+    out.push_str(&breakdown_markdown(config, run));
     let _ = writeln!(out, "## Accuracy and time per fragment\n");
     let _ = writeln!(out, "| method | Good % | Moderate % | Failed % | wrong pose returned % | median corner MAE of located (px) | mean IoU of located | median ms | mean ms |\n|---|---|---|---|---|---|---|---|---|");
     for method in &config.methods {
@@ -559,6 +579,7 @@ fn plot_failure_by_condition(
 mod tests {
     use super::*;
     use crate::bench::MethodInfo;
+    use crate::damage::DamageFamily;
     use crate::documents::Document;
     use crate::tear::TearParams;
 
@@ -568,6 +589,7 @@ mod tests {
             document_type: "typewritten".into(),
             fragment: 0,
             fragment_area_cm2: 10.0,
+            family: DamageFamily::Classic,
             level: DamageLevel::Strong,
             variant: None,
             experiment: Experiment::Scale,
@@ -580,6 +602,7 @@ mod tests {
             inliers: 10,
             verification: None,
             ms: 5.0,
+            stages: Vec::new(),
             error: None,
         }
     }
@@ -593,6 +616,7 @@ mod tests {
                 path: "page.png".into(),
             }],
             methods: vec!["sift-bf".into(), "cascade".into()],
+            family: DamageFamily::Classic,
             levels: vec![DamageLevel::Strong],
             experiments: vec![Experiment::Scale],
             fragments_per_document: 1,
@@ -604,7 +628,20 @@ mod tests {
         let mut trials = Vec::new();
         for (i, &value) in values.iter().enumerate() {
             trials.push(trial("sift-bf", value, i >= 6)); // 40 % failed
-            trials.push(trial("cascade", value, i >= 9)); // 10 % failed
+            let mut staged = trial("cascade", value, i >= 9); // 10 % failed
+            staged.stages.push(folio_vision::StageRun {
+                stage: "fast".into(),
+                ms: 4.0,
+                answered: i < 5,
+            });
+            if i >= 5 {
+                staged.stages.push(folio_vision::StageRun {
+                    stage: "thorough".into(),
+                    ms: 20.0,
+                    answered: i < 9,
+                });
+            }
+            trials.push(staged);
         }
         let methods = config
             .methods
@@ -639,6 +676,17 @@ mod tests {
             "failure-scale.svg",
         ] {
             assert!(dir.path().join(file).is_file(), "{file} written");
+        }
+        let markdown = std::fs::read_to_string(dir.path().join("report.md")).expect("report.md");
+        for row in [
+            "| 10 % | 100.0 | 100.0 |",
+            "| 60 % | 0.0 | 0.0 |",
+            "| 40 % | 100.0 | 0.0 |",
+            "| cascade | fast | 100.0 | 50.0 | 4 | 0 |",
+            "| cascade | thorough | 50.0 | 80.0 | 20 | 0 |",
+            "- `sift-bf`: 0 of 1 fragments",
+        ] {
+            assert!(markdown.contains(row), "{row} missing from:\n{markdown}");
         }
         let markdown = std::fs::read_to_string(dir.path().join("report.md")).expect("read");
         assert!(markdown.contains("| typewritten | – / 40 |"), "{markdown}");

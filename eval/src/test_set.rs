@@ -1,11 +1,11 @@
 //! Test data for `folio locate` with its ground truth: fragments torn from a page ([`crate::tear`]),
-//! damaged at one level ([`crate::damage`], medium taking burn, stain and crumple in turn), and
+//! damaged at one level of one family ([`crate::damage`], medium taking the family's kinds in turn), and
 //! optionally turned fragment k by the k-th angle of the rotation experiment, each with its
 //! true `template_T_fragment`. `folio tear` writes them; the speed benchmark scores against
 //! them.
 
 use crate::bench::medium_variant;
-use crate::damage::{apply_damage, Damage, DamageLevel};
+use crate::damage::{apply_damage, Damage, DamageFamily, DamageLevel};
 use crate::experiment::Experiment;
 use crate::tear::{cut_fragments, TearParams};
 use crate::EvalError;
@@ -18,6 +18,8 @@ use opencv::prelude::*;
 pub struct TestSetSettings {
     /// Fragments to tear.
     pub count: usize,
+    /// The family of their damage.
+    pub family: DamageFamily,
     /// Their damage.
     pub level: DamageLevel,
     /// Whether fragment k is turned by the k-th angle of the rotation experiment.
@@ -48,7 +50,7 @@ pub fn torn_test_set(page: &Mat, settings: &TestSetSettings) -> Result<Vec<TestF
         .iter()
         .enumerate()
         .map(|(index, cut)| {
-            let damage = Damage::for_level(settings.level, medium_variant(index));
+            let damage = Damage::for_level(settings.family, settings.level, medium_variant(settings.family, index));
             let damaged = apply_damage(&cut.rgba, &damage, settings.seed.wrapping_add(index as u64 + 1))?;
             let angle = if settings.rotate {
                 angles[index % angles.len()]

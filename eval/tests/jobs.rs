@@ -3,7 +3,7 @@
 
 use folio_core::job::{CancelToken, Progress, ProgressEvent};
 use folio_eval::bench::{run_bench, BenchConfig};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::{discover_documents, select_documents};
 use folio_eval::experiment::Experiment;
 use folio_eval::tear::TearParams;
@@ -21,6 +21,7 @@ fn config(levels: Vec<DamageLevel>) -> BenchConfig {
     BenchConfig {
         documents,
         methods: vec!["sift-bf".into()],
+        family: DamageFamily::Classic,
         levels,
         experiments: vec![Experiment::Rotation],
         fragments_per_document: 2,

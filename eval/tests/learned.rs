@@ -22,7 +22,7 @@
 
 use folio_core::job::{CancelToken, Progress};
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::{discover_documents, select_documents};
 use folio_eval::experiment::Experiment;
 use folio_eval::metrics::Grade;
@@ -73,6 +73,7 @@ fn config(
     BenchConfig {
         documents,
         methods: methods.iter().map(|m| m.to_string()).collect(),
+        family: DamageFamily::Classic,
         levels: vec![level],
         experiments: vec![experiment],
         fragments_per_document,

@@ -3,7 +3,7 @@
 
 use folio_core::job::{CancelToken, Progress};
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::{discover_documents, select_documents};
 use folio_eval::experiment::Experiment;
 use folio_eval::metrics::Grade;
@@ -28,6 +28,7 @@ fn fragments_of_real_pages_are_located_against_known_truth() {
     let config = BenchConfig {
         documents,
         methods: vec!["sift-bf".into(), "cascade".into()],
+        family: DamageFamily::Classic,
         levels: vec![DamageLevel::None, DamageLevel::Medium],
         experiments: Experiment::all().to_vec(),
         fragments_per_document: 2,
@@ -89,6 +90,7 @@ fn a_level_gives_the_same_trials_whichever_other_levels_run() {
     let config = |levels: Vec<DamageLevel>| BenchConfig {
         documents: documents.clone(),
         methods: vec!["sift-bf".into()],
+        family: DamageFamily::Classic,
         levels,
         experiments: vec![Experiment::Rotation],
         fragments_per_document: 1,

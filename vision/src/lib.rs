@@ -26,5 +26,5 @@ pub mod warp;
 
 pub use error::VisionError;
 pub use images::{FragmentImage, Template};
-pub use matcher::{Matcher, TemplateIndex};
+pub use matcher::{Matcher, StageRun, TemplateIndex};
 pub use registry::{available_methods, method_by_name, DEFAULT_METHOD};

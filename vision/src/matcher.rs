@@ -6,6 +6,18 @@ use crate::cache::FeatureCache;
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::MatTraitConst;
+use serde::{Deserialize, Serialize};
+
+/// One stage of a staged method as it ran on the last fragment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageRun {
+    /// The stage's name, e.g. `fast`, `thorough`, `dense` or a second method's name.
+    pub stage: String,
+    /// Its time, milliseconds.
+    pub ms: f64,
+    /// Whether it found a pose good enough to end the search.
+    pub answered: bool,
+}
 
 /// A localisation method: turns a template into a searchable index.
 pub trait Matcher: Send + Sync {
@@ -33,6 +45,12 @@ pub trait TemplateIndex: Send {
     /// Locates a fragment already known to be no larger than the template. `None` when the
     /// method finds no pose it trusts.
     fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError>;
+
+    /// The stages the last locate ran, in order; empty for a method of one stage. Benchmarks
+    /// read it to say how often each stage runs and what it costs.
+    fn last_stages(&self) -> Vec<StageRun> {
+        Vec::new()
+    }
 
     /// Locates a fragment; a fragment larger than the template is an error.
     fn locate(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {

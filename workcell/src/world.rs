@@ -16,7 +16,7 @@ use crate::scatter::scatter;
 use crate::table_mat::draw_target;
 use crate::WorkcellError;
 use folio_core::{Rigid3, Similarity2};
-use folio_eval::damage::{apply_damage, Damage, DamageLevel, MediumVariant};
+use folio_eval::damage::{apply_damage, Damage, DamageFamily, DamageLevel};
 use folio_robot::dashboard::DashboardClient;
 use folio_robot::sim::gripper::TableFragment;
 use folio_robot::sim::{Noise, SimConfig, Ursim};
@@ -340,8 +340,8 @@ impl World {
 
 /// Damage for piece `k`: the medium level takes burn, stain and crumple in turn.
 fn damaged(piece: PagePiece, level: DamageLevel, seed: u64, k: usize) -> Result<WorldPiece, WorkcellError> {
-    let variant = MediumVariant::all()[k % 3];
-    let damage = Damage::for_level(level, variant);
+    let kinds = DamageFamily::Classic.kinds();
+    let damage = Damage::for_level(DamageFamily::Classic, level, kinds[k % kinds.len()]);
     let bgra = if damage.is_none() {
         piece.bgra
     } else {

@@ -1,14 +1,20 @@
-//! Damage filters for torn fragments: burns (eaten, charred and scorched edges, burn holes),
-//! stains (water tide marks, tea/coffee blotches, foxing) and crumpling (creases, smooth warps,
-//! uneven lighting), at the benchmark's four damage levels.
+//! Damage filters for torn fragments, in two independent families.
+//!
+//! - **Classic** (what the methods were developed on): burns (eaten, charred and scorched
+//!   edges, burn holes), stains (water tide marks, tea/coffee blotches, foxing) and crumpling
+//!   (creases, smooth warps, uneven lighting). One file per filter (`burn`, `stain`,
+//!   `crumple`), sharing the working copy of the fragment and the random fields in `work`.
+//!   The crumple warp fades to zero at the outline and has zero mean, so the fragment's
+//!   ground-truth pose stays valid.
+//! - **Archival** (`archival`, written afterwards and separately, for held-out measurement):
+//!   large water stains with tide lines, ageing (yellowing, foxing, mould), faded ink, paper
+//!   loss, tape, and the camera (defocus, uneven light, noise, JPEG).
 //!
 //! Every filter works on a BGRA fragment (`CV_8UC4`, alpha 0 outside with colour 0) and only
-//! touches pixels with alpha > 0; burns may make some of them transparent. One file per filter
-//! (`burn`, `stain`, `crumple`), sharing the working copy of the fragment and the random
-//! fields in `work`. The crumple warp
-//! fades to zero at the outline and has zero mean, so the fragment's ground-truth pose stays
-//! valid.
+//! touches pixels with alpha > 0; burns and paper loss may make some of them transparent. No
+//! filter moves the paper, so the ground-truth pose is kept.
 
+mod archival;
 mod burn;
 mod crumple;
 mod stain;
@@ -99,30 +105,123 @@ impl FromStr for DamageLevel {
     }
 }
 
-/// Which single kind of damage the medium level applies.
+/// A family of damage filters: the classic one the methods were developed on, or the
+/// archival one, built independently to measure them on damage they were not tuned for.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+#[serde(rename_all = "kebab-case")]
+pub enum DamageFamily {
+    /// Burn, stain, crumple.
+    #[default]
+    Classic,
+    /// Water, ageing, fading, loss, tape, camera.
+    Archival,
+}
+
+impl DamageFamily {
+    /// Both families, classic first.
+    pub fn all() -> [DamageFamily; 2] {
+        [DamageFamily::Classic, DamageFamily::Archival]
+    }
+
+    /// The family's name: "classic" or "archival".
+    pub fn name(&self) -> &'static str {
+        match self {
+            DamageFamily::Classic => "classic",
+            DamageFamily::Archival => "archival",
+        }
+    }
+
+    /// The family's kinds of damage, in the order the medium level deals them to fragments.
+    pub fn kinds(&self) -> &'static [MediumVariant] {
+        match self {
+            DamageFamily::Classic => &[MediumVariant::Burn, MediumVariant::Stain, MediumVariant::Crumple],
+            DamageFamily::Archival => &[
+                MediumVariant::Water,
+                MediumVariant::Ageing,
+                MediumVariant::Fading,
+                MediumVariant::Loss,
+                MediumVariant::Tape,
+                MediumVariant::Camera,
+            ],
+        }
+    }
+}
+
+impl fmt::Display for DamageFamily {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for DamageFamily {
+    type Err = UnknownNameError;
+
+    /// Parses a family's [`name`](DamageFamily::name), ignoring case.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let key = s.trim().to_ascii_lowercase();
+        DamageFamily::all()
+            .into_iter()
+            .find(|f| f.name() == key)
+            .ok_or_else(|| UnknownNameError {
+                what: "damage family",
+                input: s.to_string(),
+                expected: "classic, archival",
+            })
+    }
+}
+
+/// Which single kind of damage the medium level applies (one of its family's kinds).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "kebab-case")]
 pub enum MediumVariant {
-    /// Burn only.
+    /// Burn only (classic).
     Burn,
-    /// Stain only.
+    /// Stain only (classic).
     Stain,
-    /// Crumple only.
+    /// Crumple only (classic).
     Crumple,
+    /// Water stains and tide lines over large areas (archival).
+    Water,
+    /// Yellowing, discolouration, foxing and mould (archival).
+    Ageing,
+    /// Faded and bleached ink (archival).
+    Fading,
+    /// Paper lost at the edge and insect holes (archival).
+    Loss,
+    /// A strip of aged tape (archival).
+    Tape,
+    /// Defocus, uneven light, sensor and JPEG noise (archival).
+    Camera,
 }
 
 impl MediumVariant {
-    /// All variants.
-    pub fn all() -> [MediumVariant; 3] {
-        [MediumVariant::Burn, MediumVariant::Stain, MediumVariant::Crumple]
+    /// All variants, the classic family's first.
+    pub fn all() -> [MediumVariant; 9] {
+        [
+            MediumVariant::Burn,
+            MediumVariant::Stain,
+            MediumVariant::Crumple,
+            MediumVariant::Water,
+            MediumVariant::Ageing,
+            MediumVariant::Fading,
+            MediumVariant::Loss,
+            MediumVariant::Tape,
+            MediumVariant::Camera,
+        ]
     }
 
-    /// The variant's name: "burn", "stain" or "crumple".
+    /// The variant's name, e.g. "burn" or "water".
     pub fn name(&self) -> &'static str {
         match self {
             MediumVariant::Burn => "burn",
             MediumVariant::Stain => "stain",
             MediumVariant::Crumple => "crumple",
+            MediumVariant::Water => "water",
+            MediumVariant::Ageing => "ageing",
+            MediumVariant::Fading => "fading",
+            MediumVariant::Loss => "loss",
+            MediumVariant::Tape => "tape",
+            MediumVariant::Camera => "camera",
         }
     }
 }
@@ -145,12 +244,13 @@ impl FromStr for MediumVariant {
             .ok_or_else(|| UnknownNameError {
                 what: "medium variant",
                 input: s.to_string(),
-                expected: "burn, stain, crumple",
+                expected: "burn, stain, crumple, water, ageing, fading, loss, tape, camera",
             })
     }
 }
 
-/// Intensities of the three kinds of damage, each in [0, 1] (0: none).
+/// Intensities of every kind of damage, each in [0, 1] (0: none). The first three are the
+/// classic family's, the rest the archival family's.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Damage {
     /// Eaten, charred and scorched edges, and burn holes from about 0.6 up.
@@ -159,40 +259,68 @@ pub struct Damage {
     pub stain: f64,
     /// Creases, a smooth warp and uneven lighting.
     pub crumple: f64,
+    /// Water stains over large areas with tide lines, and ink that ran.
+    #[serde(default)]
+    pub water: f64,
+    /// Yellowing, patchy discolouration, foxing with halos, mould colonies.
+    #[serde(default)]
+    pub ageing: f64,
+    /// Ink bleached unevenly towards the paper and browned.
+    #[serde(default)]
+    pub fading: f64,
+    /// Paper lost at the edge, insect holes and tracks (up to a third of the fragment).
+    #[serde(default)]
+    pub loss: f64,
+    /// A strip of yellowed tape with glare.
+    #[serde(default)]
+    pub tape: f64,
+    /// Defocus, uneven light, sensor noise and JPEG compression.
+    #[serde(default)]
+    pub camera: f64,
 }
 
 impl Damage {
-    /// The intensities of a level: `None` all 0; `Medium` only the variant's component, at 0.5;
-    /// `Strong` all three at 0.7; `VeryStrong` all three at 1.0. The variant only matters for
-    /// `Medium`.
-    pub fn for_level(level: DamageLevel, variant: MediumVariant) -> Damage {
+    /// The intensities of a level in `family`: `None` all 0; `Medium` only the variant's
+    /// component, at 0.5; `Strong` all of the family's at 0.7; `VeryStrong` all of the
+    /// family's at 1.0. The variant only matters for `Medium`.
+    pub fn for_level(family: DamageFamily, level: DamageLevel, variant: MediumVariant) -> Damage {
+        let mut damage = Damage::default();
         match level {
-            DamageLevel::None => Damage::default(),
-            DamageLevel::Medium => {
-                let mut d = Damage::default();
-                match variant {
-                    MediumVariant::Burn => d.burn = 0.5,
-                    MediumVariant::Stain => d.stain = 0.5,
-                    MediumVariant::Crumple => d.crumple = 0.5,
+            DamageLevel::None => {}
+            DamageLevel::Medium => *damage.intensity_mut(variant) = 0.5,
+            DamageLevel::Strong | DamageLevel::VeryStrong => {
+                let value = if level == DamageLevel::Strong { 0.7 } else { 1.0 };
+                for &kind in family.kinds() {
+                    *damage.intensity_mut(kind) = value;
                 }
-                d
             }
-            DamageLevel::Strong => Damage {
-                burn: 0.7,
-                stain: 0.7,
-                crumple: 0.7,
-            },
-            DamageLevel::VeryStrong => Damage {
-                burn: 1.0,
-                stain: 1.0,
-                crumple: 1.0,
-            },
+        }
+        damage
+    }
+
+    /// The intensity of one kind.
+    pub fn intensity(&self, kind: MediumVariant) -> f64 {
+        let mut copy = *self;
+        *copy.intensity_mut(kind)
+    }
+
+    fn intensity_mut(&mut self, kind: MediumVariant) -> &mut f64 {
+        match kind {
+            MediumVariant::Burn => &mut self.burn,
+            MediumVariant::Stain => &mut self.stain,
+            MediumVariant::Crumple => &mut self.crumple,
+            MediumVariant::Water => &mut self.water,
+            MediumVariant::Ageing => &mut self.ageing,
+            MediumVariant::Fading => &mut self.fading,
+            MediumVariant::Loss => &mut self.loss,
+            MediumVariant::Tape => &mut self.tape,
+            MediumVariant::Camera => &mut self.camera,
         }
     }
 
     /// Whether every intensity is 0.
     pub fn is_none(&self) -> bool {
-        self.burn == 0.0 && self.stain == 0.0 && self.crumple == 0.0
+        MediumVariant::all().iter().all(|&kind| self.intensity(kind) == 0.0)
     }
 }
 
@@ -208,7 +336,7 @@ pub enum DamageError {
     /// An intensity is not a number in [0, 1].
     #[error("{name} intensity {value} is not in [0, 1]")]
     InvalidIntensity {
-        /// Which intensity ("burn", "stain" or "crumple").
+        /// Which intensity ("burn", "water", ...).
         name: &'static str,
         /// The value given.
         value: f64,
@@ -222,11 +350,12 @@ pub enum DamageError {
 /// image of the same size.
 ///
 /// Order: crumple warp, stains, burn, then the crumple's lighting (creases and uneven
-/// illumination), as the photograph of a damaged sheet would show them. Each kind draws from
-/// its own random stream, so e.g. the burn pattern for a seed does not change with the stain
-/// intensity. Pixels with alpha 0 stay transparent with colour 0; burns turn some fragment
-/// pixels transparent but always keep at least half of the fragment. With all intensities 0
-/// the result equals the input.
+/// illumination), as the photograph of a damaged sheet would show them; then the archival
+/// kinds (see the `archival` module), the camera last. Each kind draws from its own random
+/// stream, so e.g. the burn pattern for a seed does not change with the stain intensity.
+/// Pixels with alpha 0 stay transparent with colour 0; burns and paper loss turn some
+/// fragment pixels transparent but always keep at least half of the fragment. With all
+/// intensities 0 the result equals the input.
 pub fn apply_damage(fragment_bgra: &Mat, damage: &Damage, seed: u64) -> Result<Mat, DamageError> {
     if fragment_bgra.empty() || fragment_bgra.cols() <= 0 || fragment_bgra.rows() <= 0 {
         return Err(DamageError::EmptyFragment);
@@ -234,13 +363,13 @@ pub fn apply_damage(fragment_bgra: &Mat, damage: &Damage, seed: u64) -> Result<M
     if fragment_bgra.typ() != CV_8UC4 {
         return Err(DamageError::NotBgra(fragment_bgra.typ()));
     }
-    for (name, value) in [
-        ("burn", damage.burn),
-        ("stain", damage.stain),
-        ("crumple", damage.crumple),
-    ] {
+    for kind in MediumVariant::all() {
+        let value = damage.intensity(kind);
         if !(0.0..=1.0).contains(&value) {
-            return Err(DamageError::InvalidIntensity { name, value });
+            return Err(DamageError::InvalidIntensity {
+                name: kind.name(),
+                value,
+            });
         }
     }
     let source = fragment_bgra.try_clone()?;
@@ -276,5 +405,6 @@ pub fn apply_damage(fragment_bgra: &Mat, damage: &Damage, seed: u64) -> Result<M
             }
         }
     }
+    archival::archival(&mut frag, damage, stream)?;
     frag.into_mat()
 }

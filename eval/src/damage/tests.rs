@@ -107,12 +107,12 @@ fn levels_names_and_intensities() {
         assert_eq!(v.name().parse::<MediumVariant>().unwrap(), v);
     }
     assert!(DamageLevel::None < DamageLevel::VeryStrong);
-    assert!(Damage::for_level(DamageLevel::None, MediumVariant::Burn).is_none());
-    let m = Damage::for_level(DamageLevel::Medium, MediumVariant::Stain);
+    assert!(Damage::for_level(DamageFamily::Classic, DamageLevel::None, MediumVariant::Burn).is_none());
+    let m = Damage::for_level(DamageFamily::Classic, DamageLevel::Medium, MediumVariant::Stain);
     assert_eq!((m.burn, m.stain, m.crumple), (0.0, 0.5, 0.0));
-    let s = Damage::for_level(DamageLevel::Strong, MediumVariant::Burn);
+    let s = Damage::for_level(DamageFamily::Classic, DamageLevel::Strong, MediumVariant::Burn);
     assert_eq!((s.burn, s.stain, s.crumple), (0.7, 0.7, 0.7));
-    let v = Damage::for_level(DamageLevel::VeryStrong, MediumVariant::Crumple);
+    let v = Damage::for_level(DamageFamily::Classic, DamageLevel::VeryStrong, MediumVariant::Crumple);
     assert_eq!((v.burn, v.stain, v.crumple), (1.0, 1.0, 1.0));
     let json = serde_json::to_string(&DamageLevel::VeryStrong).unwrap();
     assert_eq!(
@@ -161,11 +161,7 @@ fn rejects_bad_input() {
     let empty = Mat::new_rows_cols_with_default(10, 10, CV_8UC4, Scalar::all(0.0)).unwrap();
     let out = apply_damage(
         &empty,
-        &Damage {
-            burn: 1.0,
-            stain: 1.0,
-            crumple: 1.0,
-        },
+        &Damage::for_level(DamageFamily::Classic, DamageLevel::VeryStrong, MediumVariant::Burn),
         0,
     )
     .unwrap();
@@ -174,16 +170,15 @@ fn rejects_bad_input() {
 
 #[test]
 fn tiny_and_borderless_fragments_do_not_panic() {
-    let all = Damage {
-        burn: 1.0,
-        stain: 1.0,
-        crumple: 1.0,
-    };
-    for (w, h) in [(1, 1), (3, 2), (2, 40), (64, 64)] {
-        let opaque = Mat::new_rows_cols_with_default(h, w, CV_8UC4, Scalar::new(200.0, 210.0, 220.0, 255.0)).unwrap();
-        let out = apply_damage(&opaque, &all, 1).unwrap();
-        assert_eq!((out.cols(), out.rows()), (w, h));
-        assert!(area(&out) * 2 >= area(&opaque));
+    for family in DamageFamily::all() {
+        let all = Damage::for_level(family, DamageLevel::VeryStrong, MediumVariant::Burn);
+        for (w, h) in [(1, 1), (3, 2), (2, 40), (64, 64)] {
+            let opaque =
+                Mat::new_rows_cols_with_default(h, w, CV_8UC4, Scalar::new(200.0, 210.0, 220.0, 255.0)).unwrap();
+            let out = apply_damage(&opaque, &all, 1).unwrap();
+            assert_eq!((out.cols(), out.rows()), (w, h), "{family}");
+            assert!(area(&out) * 2 >= area(&opaque), "{family}");
+        }
     }
 }
 
@@ -320,7 +315,7 @@ fn crumple_warp_has_no_mean_shift_rotation_or_scale() {
 #[test]
 fn deterministic_per_seed() {
     let f = synthetic_fragment(160, 5);
-    let d = Damage::for_level(DamageLevel::VeryStrong, MediumVariant::Burn);
+    let d = Damage::for_level(DamageFamily::Classic, DamageLevel::VeryStrong, MediumVariant::Burn);
     let a = apply_damage(&f, &d, 3).unwrap();
     let b = apply_damage(&f, &d, 3).unwrap();
     let c = apply_damage(&f, &d, 4).unwrap();
@@ -340,10 +335,189 @@ fn very_strong_on_a_torn_fragment_keeps_half_and_stays_inside() {
     assert!(!page.empty(), "could not read {path}");
     let fragments = cut_fragments(&page, 3, 8, &TearParams::default()).unwrap();
     for (k, f) in fragments.iter().enumerate() {
-        let d = Damage::for_level(DamageLevel::VeryStrong, MediumVariant::Burn);
+        let d = Damage::for_level(DamageFamily::Classic, DamageLevel::VeryStrong, MediumVariant::Burn);
         let out = apply_damage(&f.rgba, &d, k as u64).unwrap();
         assert_outside_untouched(&f.rgba, &out);
         let kept = area(&out) as f64 / area(&f.rgba) as f64;
         assert!((0.5..0.99).contains(&kept), "fragment {k} kept {kept:.2}");
+    }
+}
+
+fn gray_values_inside(m: &Mat) -> Vec<f64> {
+    pixels(m)
+        .iter()
+        .filter(|p| p[3] > 0)
+        .map(|p| (f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2])) / 3.0)
+        .collect()
+}
+
+/// The share of paper pixels whose colour moved by more than `by` in some channel.
+fn changed_share(before: &Mat, after: &Mat, by: u8) -> f64 {
+    let (a, b) = (pixels(before), pixels(after));
+    let paper: Vec<usize> = (0..a.len()).filter(|&i| a[i][3] > 0 && b[i][3] > 0).collect();
+    let changed = paper
+        .iter()
+        .filter(|&&i| (0..3).any(|c| a[i][c].abs_diff(b[i][c]) > by))
+        .count();
+    changed as f64 / paper.len().max(1) as f64
+}
+
+fn one_kind(kind: MediumVariant, intensity: f64) -> Damage {
+    let mut damage = Damage::default();
+    *damage.intensity_mut(kind) = intensity;
+    damage
+}
+
+#[test]
+fn the_families_deal_their_own_kinds() {
+    assert_eq!(DamageFamily::Classic.kinds().len(), 3);
+    assert_eq!(DamageFamily::Archival.kinds().len(), 6);
+    for family in DamageFamily::all() {
+        assert_eq!(family.name().parse::<DamageFamily>().unwrap(), family);
+        let strong = Damage::for_level(family, DamageLevel::Strong, family.kinds()[0]);
+        for kind in MediumVariant::all() {
+            let expected = if family.kinds().contains(&kind) { 0.7 } else { 0.0 };
+            assert_eq!(strong.intensity(kind), expected, "{family} {kind}");
+        }
+    }
+    let water = Damage::for_level(DamageFamily::Archival, DamageLevel::Medium, MediumVariant::Water);
+    assert_eq!(water.water, 0.5);
+    assert_eq!(water.intensity(MediumVariant::Burn), 0.0);
+    assert!("acid".parse::<DamageFamily>().is_err());
+    // Old reports, written before the archival kinds, still read.
+    let old: Damage = serde_json::from_str(r#"{"burn":0.5,"stain":0.0,"crumple":0.0}"#).unwrap();
+    assert_eq!(old, one_kind(MediumVariant::Burn, 0.5));
+}
+
+#[test]
+fn every_archival_kind_changes_the_paper_and_nothing_outside() {
+    let f = synthetic_fragment(300, 6);
+    for &kind in DamageFamily::Archival.kinds() {
+        for intensity in [0.5, 1.0] {
+            let damage = one_kind(kind, intensity);
+            let out = apply_damage(&f, &damage, 7).unwrap();
+            assert_outside_untouched(&f, &out);
+            assert_eq!(
+                out.data_bytes().unwrap(),
+                apply_damage(&f, &damage, 7).unwrap().data_bytes().unwrap()
+            );
+            let changed = changed_share(&f, &out, 6);
+            assert!(
+                changed > 0.01,
+                "{kind} {intensity}: only {changed:.3} of the paper changed"
+            );
+            if kind != MediumVariant::Loss {
+                assert_eq!(area(&out), area(&f), "{kind} changed the outline");
+            }
+        }
+    }
+}
+
+#[test]
+fn water_stains_reach_over_large_areas_with_tide_lines() {
+    let f = synthetic_fragment(400, 7);
+    let mut shares = Vec::new();
+    for seed in 0..4 {
+        let out = apply_damage(&f, &one_kind(MediumVariant::Water, 1.0), seed).unwrap();
+        shares.push(changed_share(&f, &out, 8));
+        // A tide line is darker than the stain's body: some paper pixels darken by a third.
+        let dark_lines = pixels(&f)
+            .iter()
+            .zip(pixels(&out))
+            .filter(|(a, b)| a[3] > 0 && a[0] > 150 && f64::from(b[0]) < 0.67 * f64::from(a[0]))
+            .count();
+        assert!(dark_lines > 100, "seed {seed}: no tide line ({dark_lines} px)");
+    }
+    let mean = shares.iter().sum::<f64>() / shares.len() as f64;
+    assert!(mean > 0.3, "water stains cover {shares:?} of the paper");
+}
+
+#[test]
+fn fading_lightens_the_ink_and_keeps_the_paper() {
+    let f = synthetic_fragment(300, 8);
+    let out = apply_damage(&f, &one_kind(MediumVariant::Fading, 1.0), 1).unwrap();
+    let (before, after) = (pixels(&f), pixels(&out));
+    let ink: Vec<usize> = (0..before.len())
+        .filter(|&i| before[i][3] > 0 && before[i][0] < 60)
+        .collect();
+    assert!(ink.len() > 200);
+    let lifted = ink.iter().filter(|&&i| after[i][0] > before[i][0] + 60).count();
+    assert!(
+        lifted * 2 > ink.len(),
+        "only {lifted} of {} ink pixels faded",
+        ink.len()
+    );
+    let paper: Vec<usize> = (0..before.len())
+        .filter(|&i| before[i][3] > 0 && before[i][0] > 200)
+        .collect();
+    let moved = paper
+        .iter()
+        .filter(|&&i| after[i][0].abs_diff(before[i][0]) > 8)
+        .count();
+    assert!(
+        moved * 10 < paper.len(),
+        "{moved} of {} paper pixels moved",
+        paper.len()
+    );
+}
+
+#[test]
+fn paper_loss_removes_at_most_a_third() {
+    let f = synthetic_fragment(300, 9);
+    let before = area(&f);
+    for seed in 0..6 {
+        let out = apply_damage(&f, &one_kind(MediumVariant::Loss, 1.0), seed).unwrap();
+        assert_outside_untouched(&f, &out);
+        let kept = area(&out) as f64 / before as f64;
+        assert!((2.0 / 3.0..0.995).contains(&kept), "seed {seed}: kept {kept:.3}");
+    }
+}
+
+#[test]
+fn the_camera_blurs_and_adds_noise() {
+    let f = synthetic_fragment(300, 10);
+    let out = apply_damage(&f, &one_kind(MediumVariant::Camera, 1.0), 2).unwrap();
+    let gradient_energy = |m: &Mat| {
+        let px = pixels(m);
+        let w = m.cols() as usize;
+        let mut sum = 0.0;
+        for i in 0..px.len() - 1 {
+            if i % w + 1 < w && px[i][3] == 255 && px[i + 1][3] == 255 {
+                sum += f64::from(px[i][1].abs_diff(px[i + 1][1])).powi(2);
+            }
+        }
+        sum
+    };
+    // Text edges are softened: less gradient energy overall despite the noise.
+    assert!(gradient_energy(&out) < 0.8 * gradient_energy(&f));
+    // The flat paper is no longer flat.
+    let paper_before: Vec<f64> = gray_values_inside(&f).into_iter().filter(|&g| g > 200.0).collect();
+    assert!(paper_before.len() > 1000);
+    let spread = folio_core::stats::rms(
+        pixels(&out)
+            .iter()
+            .zip(pixels(&f))
+            .filter(|(_, a)| a[3] == 255 && a[0] > 200)
+            .map(|(b, a)| f64::from(b[1]) - f64::from(a[1])),
+    );
+    assert!(spread.is_some_and(|s| s > 2.0), "paper noise {spread:?}");
+}
+
+#[test]
+fn archival_very_strong_on_torn_fragments_keeps_most_of_them() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../data/references/handwritten/letter-1882.jpg"
+    );
+    let page = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    assert!(!page.empty(), "could not read {path}");
+    let fragments = cut_fragments(&page, 3, 11, &TearParams::default()).unwrap();
+    for (k, f) in fragments.iter().enumerate() {
+        let d = Damage::for_level(DamageFamily::Archival, DamageLevel::VeryStrong, MediumVariant::Water);
+        let out = apply_damage(&f.rgba, &d, k as u64).unwrap();
+        assert_outside_untouched(&f.rgba, &out);
+        let kept = area(&out) as f64 / area(&f.rgba) as f64;
+        assert!((0.6..0.995).contains(&kept), "fragment {k} kept {kept:.2}");
+        assert!(changed_share(&f.rgba, &out, 10) > 0.5);
     }
 }

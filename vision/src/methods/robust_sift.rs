@@ -14,7 +14,7 @@
 
 use crate::cache::FeatureCache;
 use crate::dense::{DenseSearchParams, ScaleLadder};
-use crate::matcher::{Matcher, TemplateIndex};
+use crate::matcher::{Matcher, StageRun, TemplateIndex};
 use crate::morphology::morph;
 use crate::pose_fit::{fit_hypotheses, RansacParams};
 use crate::resize::{resize_by, resize_with_mask};
@@ -27,6 +27,7 @@ use opencv::core::{self, Mat, Point2f};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
+use std::time::Instant;
 
 /// How the template's features are computed and searched.
 #[derive(Debug, Clone, Serialize)]
@@ -42,6 +43,9 @@ pub struct TemplateSide {
 /// Fragment-side settings of one stage.
 #[derive(Debug, Clone, Serialize)]
 pub struct Stage {
+    /// What reports call the stage (`fast`, `thorough`).
+    #[serde(skip)]
+    pub name: &'static str,
     /// SIFT settings on the fragment.
     pub sift: SiftParams,
     /// Fragments whose square root of area is below this many pixels are enlarged towards it
@@ -104,6 +108,7 @@ impl RobustSift {
 
     fn fast_stage() -> Stage {
         Stage {
+            name: "fast",
             sift: SiftParams {
                 contrast_threshold: 0.03,
                 root_sift: true,
@@ -126,6 +131,7 @@ impl RobustSift {
 
     fn thorough_stage() -> Stage {
         Stage {
+            name: "thorough",
             sift: SiftParams {
                 contrast_threshold: 0.015,
                 root_sift: true,
@@ -229,6 +235,7 @@ impl Matcher for RobustSift {
                 .as_ref()
                 .map(|params| ScaleLadder::build(&template.gray, params))
                 .transpose()?,
+            stages_run: Vec::new(),
         }))
     }
 }
@@ -254,6 +261,8 @@ struct RobustSiftIndex {
     index: DescriptorIndex,
     pyramid: VerificationPyramid,
     ladder: Option<ScaleLadder>,
+    /// The stages the last locate ran.
+    stages_run: Vec<StageRun>,
 }
 
 impl TemplateIndex for RobustSiftIndex {
@@ -262,18 +271,31 @@ impl TemplateIndex for RobustSiftIndex {
     }
 
     fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {
+        self.stages_run.clear();
         let verify_mask = morph(&fragment.mask, imgproc::MORPH_ERODE, 2)?;
+        let accept = self.method.accept_score;
         let mut best: Option<Located> = None;
         for stage in self.method.stages.clone() {
+            let started = Instant::now();
             keep_better(&mut best, self.run_stage(&stage, fragment, &verify_mask)?);
-            if best.as_ref().is_some_and(|b| score(b) >= self.method.accept_score) {
+            let answered = best.as_ref().is_some_and(|b| score(b) >= accept);
+            self.record_stage(stage.name, started, answered);
+            if answered {
                 break;
             }
         }
-        if best.as_ref().is_none_or(|b| score(b) < self.method.accept_score) {
-            keep_better(&mut best, self.dense_search(fragment, &verify_mask)?);
+        if best.as_ref().is_none_or(|b| score(b) < accept) && self.dense_applies(fragment)? {
+            let started = Instant::now();
+            let hit = self.dense_search(fragment, &verify_mask)?;
+            let answered = hit.as_ref().is_some_and(|h| score(h) >= self.method.min_score);
+            self.record_stage("dense", started, answered);
+            keep_better(&mut best, hit);
         }
         Ok(best.filter(|b| score(b) >= self.method.min_score))
+    }
+
+    fn last_stages(&self) -> Vec<StageRun> {
+        self.stages_run.clone()
     }
 }
 
@@ -291,15 +313,28 @@ fn keep_better(best: &mut Option<Located>, candidate: Option<Located>) {
 }
 
 impl RobustSiftIndex {
-    /// Dense search, for fragments small enough that it applies; the hit is verified like any
-    /// other hypothesis and has no feature inliers.
+    fn record_stage(&mut self, stage: &str, started: Instant, answered: bool) {
+        self.stages_run.push(StageRun {
+            stage: stage.to_string(),
+            ms: started.elapsed().as_secs_f64() * 1000.0,
+            answered,
+        });
+    }
+
+    /// Whether the method has a dense search and the fragment is small enough for it.
+    fn dense_applies(&self, fragment: &FragmentImage) -> Result<bool, VisionError> {
+        let (Some(params), Some(_)) = (&self.method.dense, &self.ladder) else {
+            return Ok(false);
+        };
+        Ok(f64::from(fragment.area_px()?).sqrt() < params.max_fragment_side_px)
+    }
+
+    /// Dense search (see [`Self::dense_applies`]); the hit is verified like any other
+    /// hypothesis and has no feature inliers.
     fn dense_search(&self, fragment: &FragmentImage, verify_mask: &Mat) -> Result<Option<Located>, VisionError> {
         let (Some(params), Some(ladder)) = (&self.method.dense, &self.ladder) else {
             return Ok(None);
         };
-        if f64::from(fragment.area_px()?).sqrt() >= params.max_fragment_side_px {
-            return Ok(None);
-        }
         let Some(hit) = ladder.search(fragment, params)? else {
             return Ok(None);
         };

@@ -12,12 +12,13 @@
 //! compares methods.
 
 use crate::cache::FeatureCache;
-use crate::matcher::{Matcher, TemplateIndex};
+use crate::matcher::{Matcher, StageRun, TemplateIndex};
 use crate::{FragmentImage, Template, VisionError};
 use folio_core::Located;
 use opencv::prelude::*;
 use serde_json::json;
 use std::sync::Arc;
+use std::time::Instant;
 
 /// Two methods in turn.
 pub struct Staged {
@@ -82,6 +83,8 @@ impl Matcher for Staged {
             },
             cache: cache.clone(),
             second: None,
+            second_name: self.second.name(),
+            second_run: None,
         }))
     }
 }
@@ -94,6 +97,10 @@ struct StagedIndex {
     template: Template,
     cache: FeatureCache,
     second: Option<Box<dyn TemplateIndex>>,
+    /// The second method's name, for [`StageRun`]s.
+    second_name: &'static str,
+    /// The second method's run on the last fragment, when it ran.
+    second_run: Option<StageRun>,
 }
 
 impl StagedIndex {
@@ -118,12 +125,27 @@ impl TemplateIndex for StagedIndex {
     }
 
     fn locate_checked(&mut self, fragment: &FragmentImage) -> Result<Option<Located>, VisionError> {
-        match self.first.locate_checked(fragment)? {
-            Some(located) => Ok(Some(located)),
-            None => match self.second() {
-                Some(second) => second.locate_checked(fragment),
-                None => Ok(None),
-            },
+        self.second_run = None;
+        if let Some(located) = self.first.locate_checked(fragment)? {
+            return Ok(Some(located));
         }
+        let Some(second) = self.second() else {
+            return Ok(None);
+        };
+        let started = Instant::now();
+        let located = second.locate_checked(fragment)?;
+        self.second_run = Some(StageRun {
+            stage: self.second_name.to_string(),
+            ms: started.elapsed().as_secs_f64() * 1000.0,
+            answered: located.is_some(),
+        });
+        Ok(located)
+    }
+
+    /// The first method's stages, then the second method as one stage when it ran.
+    fn last_stages(&self) -> Vec<StageRun> {
+        let mut stages = self.first.last_stages();
+        stages.extend(self.second_run.clone());
+        stages
     }
 }

@@ -21,7 +21,7 @@ use folio_core::overlay::{Message, Reply, Scene};
 use folio_core::overlay_client::OverlayClient;
 use folio_core::CalibrationFile;
 use folio_eval::bench::{run_bench, BenchConfig};
-use folio_eval::damage::DamageLevel;
+use folio_eval::damage::{DamageFamily, DamageLevel};
 use folio_eval::documents::discover_documents;
 use folio_eval::experiment::Experiment;
 use folio_eval::tear::TearParams;
@@ -597,6 +597,7 @@ impl Engine {
         let config = BenchConfig {
             documents: documents.into_iter().take(1).collect(),
             methods: vec![folio_vision::DEFAULT_METHOD.into()],
+            family: DamageFamily::Classic,
             levels: DamageLevel::all().to_vec(),
             experiments: vec![Experiment::Rotation],
             fragments_per_document: 1,
