@@ -76,11 +76,29 @@ impl fmt::Display for DamageLevel {
     }
 }
 
-/// A name that is not one of the known damage levels or variants.
+/// The one of `all` whose name is `s`, ignoring case and surrounding space.
+fn by_name<T: Copy>(
+    s: &str,
+    all: impl IntoIterator<Item = T>,
+    name: fn(&T) -> &'static str,
+    what: &'static str,
+    expected: &'static str,
+) -> Result<T, UnknownNameError> {
+    let key = s.trim().to_ascii_lowercase();
+    all.into_iter()
+        .find(|t| name(t) == key)
+        .ok_or_else(|| UnknownNameError {
+            what,
+            input: s.to_string(),
+            expected,
+        })
+}
+
+/// A name that is not one of the known damage levels, families or variants.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown {what} {input:?} (expected one of: {expected})")]
 pub struct UnknownNameError {
-    /// What was being parsed ("damage level" or "medium variant").
+    /// What was being parsed ("damage level", "damage family" or "medium variant").
     pub what: &'static str,
     /// The text that was given.
     pub input: String,
@@ -158,15 +176,13 @@ impl FromStr for DamageFamily {
 
     /// Parses a family's [`name`](DamageFamily::name), ignoring case.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let key = s.trim().to_ascii_lowercase();
-        DamageFamily::all()
-            .into_iter()
-            .find(|f| f.name() == key)
-            .ok_or_else(|| UnknownNameError {
-                what: "damage family",
-                input: s.to_string(),
-                expected: "classic, archival",
-            })
+        by_name(
+            s,
+            DamageFamily::all(),
+            DamageFamily::name,
+            "damage family",
+            "classic, archival",
+        )
     }
 }
 
@@ -237,15 +253,13 @@ impl FromStr for MediumVariant {
 
     /// Parses a variant's [`name`](MediumVariant::name), ignoring case.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let key = s.trim().to_ascii_lowercase();
-        MediumVariant::all()
-            .into_iter()
-            .find(|v| v.name() == key)
-            .ok_or_else(|| UnknownNameError {
-                what: "medium variant",
-                input: s.to_string(),
-                expected: "burn, stain, crumple, water, ageing, fading, loss, tape, camera",
-            })
+        by_name(
+            s,
+            MediumVariant::all(),
+            MediumVariant::name,
+            "medium variant",
+            "burn, stain, crumple, water, ageing, fading, loss, tape, camera",
+        )
     }
 }
 
