@@ -149,6 +149,21 @@ fn rejects_bad_input() {
         apply_damage(&f, &nan, 0),
         Err(DamageError::InvalidIntensity { .. })
     ));
+    for archival in [
+        Damage {
+            water: -0.1,
+            ..Damage::default()
+        },
+        Damage {
+            camera: f64::INFINITY,
+            ..Damage::default()
+        },
+    ] {
+        assert!(matches!(
+            apply_damage(&f, &archival, 0),
+            Err(DamageError::InvalidIntensity { .. })
+        ));
+    }
     assert!(matches!(
         apply_damage(&Mat::default(), &Damage::default(), 0),
         Err(DamageError::EmptyFragment)
