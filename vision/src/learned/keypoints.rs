@@ -5,6 +5,7 @@ use crate::VisionError;
 use ndarray::Array4;
 use opencv::core::{self, Mat, Point2f, Scalar};
 use opencv::prelude::*;
+use std::ops::Range;
 
 /// Keypoints of one image.
 #[derive(Debug, Clone, Default)]
@@ -15,6 +16,16 @@ pub struct Keypoints {
     pub scores: Vec<f32>,
     /// The descriptors, L2-normalised, row-major, one per point.
     pub descriptors: Vec<f32>,
+}
+
+/// Keypoints pooled from several views of one image (sizes, turns), in that image's pixels,
+/// with the range of each group of views that is matched on its own.
+#[derive(Debug, Clone, Default)]
+pub struct PooledKeypoints {
+    /// Every view's keypoints, group after group.
+    pub keypoints: Keypoints,
+    /// The indices into `keypoints` of each group, in order, without gaps.
+    pub groups: Vec<Range<usize>>,
 }
 
 /// An 8-bit gray image as a `[1, channels, H, W]` tensor in [0, 1] (the gray value in every

@@ -10,7 +10,8 @@
 //! fragment, enlarged first when it is small ([`super::turned_search`]), is tried at several
 //! turns (the networks tolerate about 20 degrees) and the best-verified pose wins; a pose that
 //! verifies well enough ends the search early. Mostly the template is upright and the fragment
-//! is turned by 0, 90, 180 and 270 degrees, then by the diagonals. `xfeat-mnn` indexes its
+//! is turned by 0, 90, 180 and 270 degrees, then by the diagonals (ALIKED-n16rot, trained on
+//! turned images, needs only the right angles). `xfeat-mnn` indexes its
 //! template at the four right angles as well (each turn matched on its own), so the fragment
 //! needs only two turns, upright and at 45 degrees, and one more, turned by the pose found,
 //! when that pose came from views turned far apart.
@@ -30,7 +31,7 @@ use super::turned_search::{
 use crate::cache::FeatureCache;
 use crate::learned::aliked::AlikedVariant;
 use crate::learned::glue::{Glue, GlueKind, KeypointSet};
-use crate::learned::keypoints::Keypoints;
+use crate::learned::keypoints::{Keypoints, PooledKeypoints};
 use crate::learned::mutual_nn::mutual_nearest;
 use crate::learned::network::{Extractor, FeatureNetwork, SUPERGLUE_FILE};
 use crate::learned::superpoint;
@@ -46,6 +47,7 @@ use opencv::core::{self, Mat, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::Serialize;
+use serde_json::json;
 use std::ops::Range;
 
 /// The right angles, degrees.
@@ -189,31 +191,44 @@ impl LearnedMethod {
         .with_upright_template()
     }
 
-    /// `aliked-lightglue`: ALIKED-n16rot with mutual nearest neighbours, then ALIKED's
-    /// LightGlue around the three leading hypotheses when none verified well enough.
+    /// `aliked-lightglue`: ALIKED-n16rot with mutual nearest neighbours, the fragment at the
+    /// four right angles and shrunk to 640 px, then ALIKED's LightGlue around the three leading
+    /// hypotheses, with a quarter of the fragment's size as margin, when none verified well
+    /// enough. n16rot was trained on turned images and finds the 45° between right angles
+    /// itself, so the diagonals the other networks need are left out; the network's time grows
+    /// with the pixels it sees, which the size cap and the narrower views keep down.
     pub fn aliked_lightglue() -> Self {
         let xfeat = Self::xfeat_lighterglue();
-        Self {
+        let upright = Self {
             name: "aliked-lightglue",
-            summary: "ALIKED-n16rot + mutual nearest neighbour, then ALIKED's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
+            summary: "ALIKED-n16rot + mutual nearest neighbour, fragment at 4 right angles, then ALIKED's LightGlue (ONNX) against the template around its 3 leading hypotheses when none verified well enough",
             features: FeatureNetwork::Aliked(AlikedVariant::N16Rot),
+            refinement: xfeat.refinement.map(|r| LightGlueRefinement { margin: 0.25, ..r }),
             search: SearchSettings {
                 good_enough: 0.15,
+                max_fragment_side_px: 640.0,
                 ..SearchSettings::default()
             },
             ..xfeat
         }
-        .with_upright_template()
+        .with_upright_template();
+        Self {
+            turns_deg: RIGHT_ANGLES.to_vec(),
+            ..upright
+        }
     }
 
-    /// `aliked-n16-lightglue`: `aliked-lightglue` with ALIKED-n16, trained on upright images.
+    /// `aliked-n16-lightglue`: `aliked-lightglue` with ALIKED-n16, trained on upright images,
+    /// so the fragment is turned to the diagonals too.
     pub fn aliked_n16_lightglue() -> Self {
         Self {
             name: "aliked-n16-lightglue",
-            summary: "aliked-lightglue with ALIKED-n16 (trained on upright images) in place of n16rot",
+            summary:
+                "aliked-lightglue with ALIKED-n16 (trained on upright images) in place of n16rot, fragment at 8 turns",
             features: FeatureNetwork::Aliked(AlikedVariant::N16),
             ..Self::aliked_lightglue()
         }
+        .with_upright_template()
     }
 
     /// `superpoint-nn`: SuperPoint with mutual nearest neighbours, the study's SuperPoint
@@ -242,6 +257,59 @@ impl LearnedMethod {
             }),
             ..Self::superpoint_nn()
         }
+    }
+
+    /// What the template's keypoints depend on, as the key of their cache entry.
+    fn template_cache_key(&self) -> String {
+        let network = self.template_features.unwrap_or(self.features);
+        format!(
+            "learned-keypoints v1\n{}\n{}",
+            network.model_files().join(","),
+            json!({
+                "network": network,
+                "top_k": self.template_top_k,
+                "scales": self.template_scales,
+                "turns_deg": self.template_turns_deg,
+                "max_side_px": MAX_NETWORK_SIDE_PX,
+            })
+        )
+    }
+
+    /// The template's keypoints at every size of `template_scales` and turn of
+    /// `template_turns_deg`, in full-size template pixels, one group per turn.
+    fn pool_template_keypoints(
+        &self,
+        network: &mut Extractor,
+        template: &Template,
+    ) -> Result<PooledKeypoints, VisionError> {
+        let (width, height) = template.size();
+        let fit = (MAX_NETWORK_SIDE_PX / f64::from(width.max(height))).min(1.0);
+        let sizes = self
+            .template_scales
+            .iter()
+            .map(|&scale| {
+                let resized = resize_by(&template.gray, scale * fit)?;
+                let top_k = ((self.template_top_k as f64) * scale).round().max(1.0) as usize;
+                let template_t_resized = Similarity2::resize_map((resized.cols(), resized.rows()), template.size());
+                Ok((resized, top_k, template_t_resized))
+            })
+            .collect::<Result<Vec<_>, VisionError>>()?;
+        let mut pooled = PooledKeypoints::default();
+        for &degrees in &self.template_turns_deg {
+            let start = pooled.keypoints.points.len();
+            for (resized, top_k, template_t_resized) in &sizes {
+                let (found, resized_t_seen) = detect_turned(network, resized, degrees, *top_k)?;
+                let template_t_seen = template_t_resized.then_after(&resized_t_seen);
+                let keypoints = &mut pooled.keypoints;
+                keypoints
+                    .points
+                    .extend(found.points.iter().map(|p| map_point(&template_t_seen, *p)));
+                keypoints.scores.extend(found.scores);
+                keypoints.descriptors.extend(found.descriptors);
+            }
+            pooled.groups.push(start..pooled.keypoints.points.len());
+        }
+        Ok(pooled)
     }
 
     /// The method with the template upright and the fragment at eight turns: for networks too
@@ -323,51 +391,25 @@ impl Matcher for LearnedMethod {
         })
     }
 
-    fn index_template(
-        &self,
-        template: &Template,
-        _cache: &FeatureCache,
-    ) -> Result<Box<dyn TemplateIndex>, VisionError> {
+    fn index_template(&self, template: &Template, cache: &FeatureCache) -> Result<Box<dyn TemplateIndex>, VisionError> {
         let store = ModelStore::in_user_cache_dir();
-        let mut template_network = self
-            .template_features
-            .unwrap_or(self.features)
-            .load(&store, self.search.threads)?;
-        let (width, height) = template.size();
-        let fit = (MAX_NETWORK_SIDE_PX / f64::from(width.max(height))).min(1.0);
-        let sizes = self
-            .template_scales
-            .iter()
-            .map(|&scale| {
-                let resized = resize_by(&template.gray, scale * fit)?;
-                let top_k = ((self.template_top_k as f64) * scale).round().max(1.0) as usize;
-                let template_t_resized = Similarity2::resize_map((resized.cols(), resized.rows()), template.size());
-                Ok((resized, top_k, template_t_resized))
-            })
-            .collect::<Result<Vec<_>, VisionError>>()?;
-        let mut pooled = Keypoints::default();
-        let mut turn_groups = Vec::new();
-        for &degrees in &self.template_turns_deg {
-            let start = pooled.points.len();
-            for (resized, top_k, template_t_resized) in &sizes {
-                let (found, resized_t_seen) = detect_turned(&mut template_network, resized, degrees, *top_k)?;
-                let template_t_seen = template_t_resized.then_after(&resized_t_seen);
-                pooled
-                    .points
-                    .extend(found.points.iter().map(|p| map_point(&template_t_seen, *p)));
-                pooled.scores.extend(found.scores);
-                pooled.descriptors.extend(found.descriptors);
-            }
-            turn_groups.push(start..pooled.points.len());
-        }
+        let template_features = self.template_features.unwrap_or(self.features);
+        let mut template_network = None;
+        let PooledKeypoints {
+            keypoints: pooled,
+            groups: turn_groups,
+        } = cache.keypoints(template, &self.template_cache_key(), || {
+            let network = template_network.insert(template_features.load(&store, self.search.threads)?);
+            self.pool_template_keypoints(network, template)
+        })?;
         if pooled.points.len() < self.search.ransac.min_inliers {
             return Err(VisionError::TemplateWithoutFeatures {
                 name: template.name.clone(),
             });
         }
-        let network = match self.template_features {
-            Some(_) => self.features.load(&store, self.search.threads)?,
-            None => template_network,
+        let network = match (self.template_features, template_network) {
+            (None, Some(loaded)) => loaded,
+            _ => self.features.load(&store, self.search.threads)?,
         };
         let matcher = self
             .matcher_file()

@@ -33,6 +33,10 @@ pub struct SearchSettings {
     /// Fragments whose side (square root of the area) is smaller are enlarged to it, at most
     /// 4×.
     pub min_fragment_side_px: f64,
+    /// Fragments whose longer side is larger are shrunk to it (and never past
+    /// [`MAX_NETWORK_SIDE_PX`]): a network's time grows with the pixels it sees, and a large
+    /// fragment has detail to spare.
+    pub max_fragment_side_px: f64,
     /// Matches closer than this to the torn edge are dropped (they describe the cut).
     pub edge_margin_px: i32,
     /// Fit of fragment pixels to template pixels.
@@ -48,14 +52,15 @@ pub struct SearchSettings {
 }
 
 impl Default for SearchSettings {
-    /// What the learned methods start from (`xfeat-mnn`'s settings): the fragment at full size,
-    /// enlarged to a side of 160 px, 3 px of torn edge dropped; 2 similarities fitted to each
-    /// set of matches with a 6 px RANSAC threshold; a pose verified at 0.3 ends the search and
-    /// one below 0.08 is not returned; 2 threads.
+    /// What the learned methods start from (`xfeat-mnn`'s settings): the fragment at full size
+    /// (shrunk only past [`MAX_NETWORK_SIDE_PX`]), enlarged to a side of 160 px, 3 px of torn
+    /// edge dropped; 2 similarities fitted to each set of matches with a 6 px RANSAC threshold;
+    /// a pose verified at 0.3 ends the search and one below 0.08 is not returned; 2 threads.
     fn default() -> Self {
         Self {
             working_scale: 1.0,
             min_fragment_side_px: 160.0,
+            max_fragment_side_px: MAX_NETWORK_SIDE_PX,
             edge_margin_px: 3,
             ransac: RansacParams {
                 threshold_px: 6.0,
@@ -76,6 +81,7 @@ impl SearchSettings {
             fragment,
             self.edge_margin_px,
             self.min_fragment_side_px,
+            self.max_fragment_side_px,
             self.working_scale,
         )
     }
@@ -102,11 +108,12 @@ pub(crate) struct TurnedFragment {
 impl PreparedFragment {
     /// Erodes the mask by `edge_margin_px` and resizes the fragment by `working_scale`, or
     /// more, up to 4×, so that its side (square root of its area) is at least `min_side_px`;
-    /// never so that its longer side passes [`MAX_NETWORK_SIDE_PX`].
+    /// never so that its longer side passes `max_longer_px` or [`MAX_NETWORK_SIDE_PX`].
     pub fn new(
         fragment: &FragmentImage,
         edge_margin_px: i32,
         min_side_px: f64,
+        max_longer_px: f64,
         working_scale: f64,
     ) -> Result<Self, VisionError> {
         let filled = fragment.filled_background()?;
@@ -115,7 +122,7 @@ impl PreparedFragment {
         let longer_px = f64::from(fragment.gray.cols().max(fragment.gray.rows()));
         let enlarge = (min_side_px / side_px.max(1.0))
             .clamp(working_scale.min(4.0), 4.0)
-            .min(MAX_NETWORK_SIDE_PX / longer_px);
+            .min(max_longer_px.min(MAX_NETWORK_SIDE_PX) / longer_px);
         let (image, mask) = resize_with_mask(filled, &inner, enlarge)?;
         let enlarged_t_fragment = Similarity2::resize_map(
             (fragment.gray.cols(), fragment.gray.rows()),

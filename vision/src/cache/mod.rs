@@ -2,18 +2,19 @@
 //! reused by later calls. An entry is keyed by the template's content hash and the method's
 //! settings; a changed page or a changed setting is a different entry. A cache that cannot be
 //! read or written is reported in the log and otherwise ignored: it never fails a locate.
+//!
+//! Two kinds of entry are stored, each behind its own magic: SIFT features
+//! ([`sift_entry`]) and a learned network's pooled template keypoints ([`keypoints_entry`]).
 
-use crate::sift::features::{Features, Keypoint};
+mod keypoints_entry;
+mod sift_entry;
+
+use crate::learned::keypoints::PooledKeypoints;
+use crate::sift::features::Features;
 use crate::{Template, VisionError};
-use opencv::core::{self, Mat};
-use opencv::prelude::*;
 use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-
-const MAGIC: &[u8; 8] = b"FOLIOFC1";
-/// Values stored per keypoint: x, y, size, angle.
-const KEYPOINT_FIELDS: usize = 4;
 
 /// Where cached template features live; `None` turns caching off.
 #[derive(Debug, Clone)]
@@ -41,14 +42,35 @@ impl FeatureCache {
         Self { dir: None }
     }
 
-    /// The cached features of `template` for a method with the given settings, or, when there
-    /// are none yet, the result of `compute`, which is then stored.
+    /// The cached SIFT features of `template` for a method with the given settings, or, when
+    /// there are none yet, the result of `compute`, which is then stored.
     pub fn features(
         &self,
         template: &Template,
         method_settings: &str,
         compute: impl FnOnce() -> Result<Features, VisionError>,
     ) -> Result<Features, VisionError> {
+        self.entry(template, method_settings, compute)
+    }
+
+    /// The cached keypoints a learned network pooled from `template` for a method with the
+    /// given settings, or, when there are none yet, the result of `compute`, which is then
+    /// stored.
+    pub fn keypoints(
+        &self,
+        template: &Template,
+        method_settings: &str,
+        compute: impl FnOnce() -> Result<PooledKeypoints, VisionError>,
+    ) -> Result<PooledKeypoints, VisionError> {
+        self.entry(template, method_settings, compute)
+    }
+
+    fn entry<T: CacheEntry>(
+        &self,
+        template: &Template,
+        method_settings: &str,
+        compute: impl FnOnce() -> Result<T, VisionError>,
+    ) -> Result<T, VisionError> {
         let Some(dir) = &self.dir else {
             return compute();
         };
@@ -56,19 +78,31 @@ impl FeatureCache {
             .iter()
             .map(|b| format!("{b:02x}"))
             .collect();
-        let path = dir.join(format!("{key}.features"));
+        let path = dir.join(format!("{key}.{}", T::EXTENSION));
         if path.exists() {
-            match read_features(&path) {
-                Ok(features) => return Ok(features),
+            match read_entry(&path) {
+                Ok(value) => return Ok(value),
                 Err(error) => tracing::warn!("{error}; recomputing"),
             }
         }
-        let features = compute()?;
-        if let Err(error) = write_features(&path, &features) {
+        let value = compute()?;
+        if let Err(error) = write_entry(&path, &value) {
             tracing::warn!("{error}; continuing without caching");
         }
-        Ok(features)
+        Ok(value)
     }
+}
+
+/// A value the cache stores: its bytes follow an 8-byte magic naming the kind and format.
+trait CacheEntry: Sized {
+    /// The first bytes of the file; a new format gets a new magic.
+    const MAGIC: &'static [u8; 8];
+    /// The file name's extension.
+    const EXTENSION: &'static str;
+    /// The bytes after the magic.
+    fn encode(&self) -> Result<Vec<u8>, VisionError>;
+    /// The value from the bytes after the magic; `None` when they are not one.
+    fn decode(bytes: &[u8]) -> Option<Self>;
 }
 
 fn cache_error(path: &Path, problem: impl std::fmt::Display) -> VisionError {
@@ -78,26 +112,9 @@ fn cache_error(path: &Path, problem: impl std::fmt::Display) -> VisionError {
     }
 }
 
-fn write_features(path: &Path, features: &Features) -> Result<(), VisionError> {
-    let columns = if features.is_empty() {
-        0
-    } else {
-        features.descriptors.cols() as u64
-    };
-    let mut bytes = Vec::with_capacity(24 + features.len() * (KEYPOINT_FIELDS + columns as usize) * 4);
-    bytes.extend_from_slice(MAGIC);
-    bytes.extend_from_slice(&(features.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&columns.to_le_bytes());
-    for k in &features.keypoints {
-        for value in [k.x, k.y, k.size, k.angle] {
-            bytes.extend_from_slice(&value.to_le_bytes());
-        }
-    }
-    if !features.is_empty() {
-        for value in features.descriptors.data_typed::<f32>()? {
-            bytes.extend_from_slice(&value.to_le_bytes());
-        }
-    }
+fn write_entry<T: CacheEntry>(path: &Path, value: &T) -> Result<(), VisionError> {
+    let mut bytes = T::MAGIC.to_vec();
+    bytes.extend(value.encode()?);
     let dir = path.parent().ok_or_else(|| cache_error(path, "has no parent folder"))?;
     std::fs::create_dir_all(dir).map_err(|e| cache_error(path, e))?;
     // Write to a temporary file first so that a reader never sees half an entry.
@@ -107,49 +124,50 @@ fn write_features(path: &Path, features: &Features) -> Result<(), VisionError> {
     Ok(())
 }
 
-fn read_features(path: &Path) -> Result<Features, VisionError> {
+fn read_entry<T: CacheEntry>(path: &Path) -> Result<T, VisionError> {
     let bytes = std::fs::read(path).map_err(|e| cache_error(path, e))?;
-    let corrupt = || cache_error(path, "is truncated or not a Folio feature cache");
-    if bytes.len() < 24 || &bytes[..8] != MAGIC {
-        return Err(corrupt());
+    bytes
+        .strip_prefix(T::MAGIC.as_slice())
+        .and_then(T::decode)
+        .ok_or_else(|| cache_error(path, "is truncated or not a Folio feature cache"))
+}
+
+/// Appends `value` as 8 little-endian bytes.
+fn push_u64(bytes: &mut Vec<u8>, value: usize) {
+    bytes.extend_from_slice(&(value as u64).to_le_bytes());
+}
+
+/// Appends each value as 4 little-endian bytes.
+fn push_f32s(bytes: &mut Vec<u8>, values: impl IntoIterator<Item = f32>) {
+    for value in values {
+        bytes.extend_from_slice(&value.to_le_bytes());
     }
-    let read_u64 = |at: usize| -> Result<usize, VisionError> {
-        let field: [u8; 8] = bytes[at..at + 8].try_into().map_err(|_| corrupt())?;
-        usize::try_from(u64::from_le_bytes(field)).map_err(|_| corrupt())
-    };
-    let count = read_u64(8)?;
-    let columns = read_u64(16)?;
-    let values = count.checked_mul(KEYPOINT_FIELDS + columns).ok_or_else(corrupt)?;
-    if bytes.len() != 24 + values * 4 {
-        return Err(corrupt());
+}
+
+/// The `index`-th 8-byte little-endian count of `bytes`.
+fn u64_at(bytes: &[u8], index: usize) -> Option<usize> {
+    let field: [u8; 8] = bytes.get(index * 8..index * 8 + 8)?.try_into().ok()?;
+    usize::try_from(u64::from_le_bytes(field)).ok()
+}
+
+/// `bytes` as little-endian floats; `None` unless exactly `count` of them.
+fn f32s(bytes: &[u8], count: usize) -> Option<Vec<f32>> {
+    if Some(bytes.len()) != count.checked_mul(4) {
+        return None;
     }
-    let floats: Vec<f32> = bytes[24..]
-        .chunks_exact(4)
-        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        .collect();
-    let (keypoint_values, descriptor_values) = floats.split_at(count * KEYPOINT_FIELDS);
-    let keypoints = keypoint_values
-        .chunks_exact(KEYPOINT_FIELDS)
-        .map(|k| Keypoint {
-            x: k[0],
-            y: k[1],
-            size: k[2],
-            angle: k[3],
-        })
-        .collect();
-    let descriptors = if count == 0 {
-        Mat::default()
-    } else {
-        Mat::new_rows_cols_with_data(count as i32, columns as i32, descriptor_values)?.try_clone()?
-    };
-    debug_assert!(descriptors.empty() || descriptors.typ() == core::CV_32F);
-    Ok(Features { keypoints, descriptors })
+    Some(
+        bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect(),
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sift::features::{extract_sift, SiftParams};
+    use opencv::core::{self, Mat};
     use std::cell::Cell;
 
     fn template() -> Template {
