@@ -28,6 +28,16 @@ trap 'rm -rf "$work"' EXIT
 export FOLIO_CACHE_DIR="$work/cache" RUST_LOG=warn
 
 now() { date +%s%N; }
+# Fragments of a set's answers within 8 px; answers `folio score` refuses count as none, said.
+located() {
+    local count
+    if count=$("$folio" score --truth "$1/truth.json" "$2" | jq -r '.located[0]'); then
+        echo "$count"
+    else
+        echo "$2: not scored, counted as 0 located" >&2
+        echo 0
+    fi
+}
 folio_ns=0 python_ns=0 sets=0 fragments=0 folio_located=0 python_located=0
 while IFS= read -r page; do
     for level in none medium strong very-strong; do
@@ -41,8 +51,8 @@ while IFS= read -r page; do
         start=$(now)
         "$python" scripts/opencv_python_locate.py "$set_dir/template.png" "${files[@]}" >"$set_dir/python.jsonl"
         python_ns=$((python_ns + $(now) - start))
-        folio_located=$((folio_located + $("$folio" score --truth "$set_dir/truth.json" "$set_dir/folio.jsonl" | jq -r '.located[0]')))
-        python_located=$((python_located + $("$folio" score --truth "$set_dir/truth.json" "$set_dir/python.jsonl" | jq -r '.located[0]')))
+        folio_located=$((folio_located + $(located "$set_dir" "$set_dir/folio.jsonl")))
+        python_located=$((python_located + $(located "$set_dir" "$set_dir/python.jsonl")))
         fragments=$((fragments + ${#files[@]}))
         sets=$((sets + 1))
         echo "set $sets: $(basename "$page") $level" >&2

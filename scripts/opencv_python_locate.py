@@ -26,14 +26,17 @@ def main(argv):
     sift = cv2.SIFT_create()
     template_keypoints, template_descriptors = sift.detectAndCompute(template, None)
     matcher = cv2.FlannBasedMatcher(dict(algorithm=1, trees=4), dict(checks=32))
-    matcher.add([template_descriptors])
-    matcher.train()
+    if template_descriptors is not None:
+        matcher.add([template_descriptors])
+        matcher.train()
     template_points = np.float32([k.pt for k in template_keypoints])
     for path in argv[2:]:
         started = time.perf_counter()
         image = cv2.imread(path, cv2.IMREAD_UNCHANGED)
         line = {"fragment": path, "found": False}
-        if image is None or image.ndim != 3 or image.shape[2] != 4:
+        if template_descriptors is None:
+            line["error"] = "the template has no SIFT features"
+        elif image is None or image.ndim != 3 or image.shape[2] != 4:
             line["error"] = "not a readable RGBA image"
         else:
             gray = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY)
@@ -46,7 +49,8 @@ def main(argv):
                     src = np.float32([keypoints[m.queryIdx].pt for m in good])
                     dst = template_points[[m.trainIdx for m in good]]
                     matrix, inliers = cv2.estimateAffinePartial2D(src, dst, method=cv2.RANSAC)
-                    if matrix is not None:
+                    # A fit to coincident points can come back with zero scale: no pose.
+                    if matrix is not None and np.hypot(matrix[0, 0], matrix[1, 0]) > 1e-9:
                         line.update(found=True, matrix=[*matrix.tolist(), [0.0, 0.0, 1.0]], inliers=int(inliers.sum()))
         line["ms"] = round((time.perf_counter() - started) * 1000.0, 1)
         print(json.dumps(line))
