@@ -18,7 +18,8 @@
 //! - the SE2-LoFTR runner, on its two graphs of the published architecture (random weights),
 //!   finds the matches SE2-LoFTR's own code finds on the same pair, most of them at the true
 //!   offset, and keeps to the cells of an image that is not a multiple of 32; `se2loftr` on
-//!   them places a fragment turned by 90 degrees.
+//!   them places a fragment turned by 90 degrees;
+//! - a learned method's template keypoints are cached on disk and a second index reads them.
 
 use folio_core::job::{CancelToken, Progress};
 use folio_eval::bench::{run_bench, BenchConfig, Trial};
@@ -363,6 +364,27 @@ fn disk_lightglue_places_shrunken_very_strongly_damaged_fragments_that_cascade_c
     assert!(staged > cascade, "cascade-disk {staged} Good, cascade {cascade}");
 }
 
+/// `piece` (gray) as a BGRA fragment whose alpha leaves out a 40-pixel triangle at its top-left
+/// corner, as if torn off.
+fn cut_out_with_a_corner_torn_off(piece: &Mat) -> Mat {
+    let mut mask =
+        Mat::new_rows_cols_with_default(piece.rows(), piece.cols(), core::CV_8UC1, Scalar::all(255.0)).expect("mask");
+    let corner = core::Vector::<core::Point>::from_iter([
+        core::Point::new(0, 0),
+        core::Point::new(40, 0),
+        core::Point::new(0, 40),
+    ]);
+    imgproc::fill_convex_poly(&mut mask, &corner, Scalar::all(0.0), imgproc::LINE_8, 0).expect("corner");
+    let mut channels = core::Vector::<Mat>::new();
+    for _ in 0..3 {
+        channels.push(piece.clone());
+    }
+    channels.push(mask);
+    let mut bgra = Mat::default();
+    core::merge(&channels, &mut bgra).expect("merge");
+    bgra
+}
+
 fn page_crop(rect: Rect) -> Mat {
     let page = folio_vision::images::read_bgr(&references().join("landscape/aitzgorri.jpg")).expect("page");
     let mut gray = Mat::default();
@@ -642,22 +664,13 @@ fn se2loftr_locates_a_fragment_turned_by_a_right_angle_with_the_random_weight_gr
         .expect("roi")
         .try_clone()
         .expect("copy");
-    let mut mask = Mat::new_rows_cols_with_default(200, 240, core::CV_8UC1, Scalar::all(255.0)).expect("mask");
-    let corner = core::Vector::<core::Point>::from_iter([
-        core::Point::new(0, 0),
-        core::Point::new(40, 0),
-        core::Point::new(0, 40),
-    ]);
-    imgproc::fill_convex_poly(&mut mask, &corner, Scalar::all(0.0), imgproc::LINE_8, 0).expect("corner");
-    let mut bgra = Mat::default();
-    let mut channels = core::Vector::<Mat>::new();
-    for _ in 0..3 {
-        channels.push(piece.clone());
-    }
-    channels.push(mask);
-    core::merge(&channels, &mut bgra).expect("merge");
     let mut turned = Mat::default();
-    core::rotate(&bgra, &mut turned, core::ROTATE_90_CLOCKWISE).expect("rotate");
+    core::rotate(
+        &cut_out_with_a_corner_torn_off(&piece),
+        &mut turned,
+        core::ROTATE_90_CLOCKWISE,
+    )
+    .expect("rotate");
     let fragment = FragmentImage::from_bgra("turned piece", &turned).expect("fragment");
     // Random weights give confidences far below the official threshold: every mutual best
     // counts; and their features describe only the finer texture: the fragment at full size.
@@ -685,4 +698,53 @@ fn se2loftr_locates_a_fragment_turned_by_a_right_angle_with_the_random_weight_gr
         / 4.0;
     // Measured: 1.9 px, 35 inliers, verified at 0.45 (at the search's turn by 270°).
     assert!(error < 8.0, "mean corner error {error:.1} px");
+}
+
+#[test]
+fn a_learned_methods_template_keypoints_are_cached_and_read_back() {
+    use folio_vision::matcher::Matcher;
+    use folio_vision::methods::learned_keypoints::LearnedMethod;
+    use folio_vision::{FragmentImage, Template};
+    let page = page_crop(Rect::new(400, 300, 960, 720));
+    let template = Template::from_image("page crop", &page).expect("template");
+    let piece = Mat::roi(&page, Rect::new(300, 200, 240, 200))
+        .expect("roi")
+        .try_clone()
+        .expect("copy");
+    let fragment = FragmentImage::from_bgra("piece", &cut_out_with_a_corner_torn_off(&piece)).expect("fragment");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = FeatureCache::at(dir.path().to_path_buf());
+    let method = LearnedMethod::xfeat_mnn();
+    let entries = || -> Vec<(PathBuf, std::time::SystemTime)> {
+        std::fs::read_dir(dir.path())
+            .expect("cache folder")
+            .map(|entry| {
+                let path = entry.expect("entry").path();
+                let written = std::fs::metadata(&path).and_then(|m| m.modified()).expect("mtime");
+                (path, written)
+            })
+            .collect()
+    };
+    let first = method
+        .index_template(&template, &cache)
+        .expect("index (run scripts/models/fetch.py)")
+        .locate(&fragment)
+        .expect("locate")
+        .expect("a pose");
+    let written = entries();
+    assert_eq!(written.len(), 1, "one entry: {written:?}");
+    assert_eq!(written[0].0.extension().and_then(|e| e.to_str()), Some("keypoints"));
+    let second = method
+        .index_template(&template, &cache)
+        .expect("index from the cache")
+        .locate(&fragment)
+        .expect("locate")
+        .expect("a pose");
+    assert_eq!(
+        entries(),
+        written,
+        "the second index reads the entry and leaves it alone"
+    );
+    assert_eq!(first.pose, second.pose, "the same keypoints give the same pose");
+    assert!((first.pose.apply(nalgebra::Point2::new(0.0, 0.0)) - nalgebra::Point2::new(300.0, 200.0)).norm() < 3.0);
 }
