@@ -259,12 +259,26 @@ impl LearnedMethod {
         }
     }
 
-    /// What the template's keypoints depend on, as the key of their cache entry.
-    fn template_cache_key(&self) -> String {
+    /// What the template's keypoints depend on, as the key of their cache entry: the
+    /// settings, and each model file by the SHA-256 its manifest records, so that a model
+    /// exported again is a new entry.
+    fn template_cache_key(&self, store: &ModelStore) -> Result<String, VisionError> {
         let network = self.template_features.unwrap_or(self.features);
-        format!(
+        let manifest = store.manifest()?;
+        let models: Vec<String> = network
+            .model_files()
+            .into_iter()
+            .map(|file| {
+                let sha256 = manifest
+                    .iter()
+                    .find(|m| m.file == file)
+                    .map_or("unrecorded", |m| &m.sha256);
+                format!("{file} {sha256}")
+            })
+            .collect();
+        Ok(format!(
             "learned-keypoints v1\n{}\n{}",
-            network.model_files().join(","),
+            models.join(","),
             json!({
                 "network": network,
                 "top_k": self.template_top_k,
@@ -272,7 +286,7 @@ impl LearnedMethod {
                 "turns_deg": self.template_turns_deg,
                 "max_side_px": MAX_NETWORK_SIDE_PX,
             })
-        )
+        ))
     }
 
     /// The template's keypoints at every size of `template_scales` and turn of
@@ -398,7 +412,7 @@ impl Matcher for LearnedMethod {
         let PooledKeypoints {
             keypoints: pooled,
             groups: turn_groups,
-        } = cache.keypoints(template, &self.template_cache_key(), || {
+        } = cache.keypoints(template, &self.template_cache_key(&store)?, || {
             let network = template_network.insert(template_features.load(&store, self.search.threads)?);
             self.pool_template_keypoints(network, template)
         })?;
