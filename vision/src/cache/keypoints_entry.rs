@@ -103,6 +103,9 @@ mod tests {
         let mut groups_past_the_points = bytes.clone();
         groups_past_the_points[32..40].copy_from_slice(&9u64.to_le_bytes());
         assert!(PooledKeypoints::decode(&groups_past_the_points).is_none());
+        let mut huge_group_count = bytes.clone();
+        huge_group_count[16..24].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(PooledKeypoints::decode(&huge_group_count).is_none());
         let mut huge_count = bytes;
         huge_count[..8].copy_from_slice(&u64::MAX.to_le_bytes());
         assert!(PooledKeypoints::decode(&huge_count).is_none());
