@@ -543,6 +543,9 @@ impl TemplateIndex for LearnedIndex {
         } = self;
         let prepared = method.search.prepare(fragment)?;
         let mut search = PoseSearch::new(fragment, pyramid, method.search.good_enough);
+        // The upright fragment and its keypoints from the turn search: LightGlue sees the same
+        // view, so they are reused when it asks for as many keypoints.
+        let mut upright: Option<(TurnedFragment, Keypoints)> = None;
         let mut match_turn =
             |degrees: f64, groups: &[Range<usize>], search: &mut PoseSearch| -> Result<bool, VisionError> {
                 let turned = prepared.turned(degrees)?;
@@ -555,13 +558,17 @@ impl TemplateIndex for LearnedIndex {
                     groups,
                     method.min_similarity,
                 );
-                search.consider_pair_groups(
+                let done = search.consider_pair_groups(
                     &pairs,
                     |a| map_point(&turned.fragment_t_turned, found.points[a]),
                     |b| template.points[b],
                     &method.search.ransac,
                     method.search.max_hypotheses,
-                )
+                )?;
+                if degrees == 0.0 {
+                    upright = Some((turned, found));
+                }
+                Ok(done)
             };
         let tried = search_turns(&method.turns_deg, &mut search, |degrees, search| {
             match_turn(degrees, turn_groups, search)
@@ -579,10 +586,15 @@ impl TemplateIndex for LearnedIndex {
             }
         }
         if let (Some(refinement), Some(matcher), false) = (method.refinement, matcher.as_mut(), search.is_done()) {
-            let fragment_view = prepared.turned(0.0)?;
+            let (fragment_view, fragment_keypoints) = match upright.take() {
+                Some(seen) if method.fragment_top_k == refinement.top_k => seen,
+                _ => {
+                    let view = prepared.turned(0.0)?;
+                    let keypoints = network.detect(&view.image, Some(&view.mask), refinement.top_k)?;
+                    (view, keypoints)
+                }
+            };
             let side_px = f64::from(fragment.gray.cols().max(fragment.gray.rows()));
-            let fragment_keypoints =
-                network.detect(&fragment_view.image, Some(&fragment_view.mask), refinement.top_k)?;
             for template_t_fragment in search.leading_poses(refinement.hypotheses, 0.25 * side_px) {
                 let view = TemplateView::around(gray, &template_t_fragment, &fragment_view, refinement.margin)?;
                 let view_keypoints = network.detect(&view.image, Some(&view.mask), refinement.top_k)?;
