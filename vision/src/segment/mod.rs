@@ -4,7 +4,7 @@
 //! 1. a model of the bare table ([`table_model`]) is fitted there, and every pixel gets a
 //!    paper score: its distance from the table's appearance, in units of the table's spread;
 //! 2. the table is every table-like pixel (within [`SegmentParams::table_sigma`]) connected to
-//!    the sure table; all else is paper. Print as dark as the table inside a fragment stays
+//!    the sure table, a shadow only near lit table; all else is paper. Print as dark as the table inside a fragment stays
 //!    paper, because the fragment's paper encloses it, and the table seen between fragments is
 //!    table however a network saw it;
 //! 3. a small opening takes specks of table texture off the edges, a band along each edge is
@@ -132,8 +132,9 @@ pub struct SegmentParams {
     /// Half-width of the band along the fragments' edges where each pixel is decided again by
     /// the fragment's own threshold (default 2 px).
     pub band_px: i32,
-    /// The table model is fitted at least this far from paper, beyond the shadows (default
-    /// 16 px).
+    /// How far a cast shadow reaches (default 16 px): the table model is fitted at least this
+    /// far from paper, and a darkened table-coloured pixel is table only this close to lit
+    /// table.
     pub shadow_margin_px: i32,
     /// When a piece of the mask is several touching fragments.
     pub split: SplitParams,
@@ -258,7 +259,7 @@ impl Segmenter {
             Some(network) => network_evidence(&lab, &network.foreground(image)?, &self.params)?,
             None => classical_evidence(&lab, &self.params)?,
         };
-        let paper = paper_off_the_table(&evidence.score, self.params.table_like_score(), &evidence.sure_table)?;
+        let paper = paper_off_the_table(&evidence, self.params.table_like_score(), self.params.shadow_margin_px)?;
         let paper = morph(&paper, imgproc::MORPH_OPEN, self.params.open_px)?;
         let paper = refine_boundary(&paper, &evidence.score, self.params.band_px)?;
         let paper = fill_small_holes(&paper, self.params.max_hole_px)?;
@@ -328,19 +329,41 @@ fn median_score(fragment: &SegmentedFragment, score: &Mat) -> Result<u8, VisionE
 struct Evidence {
     /// Paper score, `CV_8UC1`.
     score: Mat,
+    /// Paper score with darkening counted in full, `CV_8UC1`: high on shadows too.
+    lit_score: Mat,
     /// Pixels that are surely bare table, `CV_8UC1` 0/255.
     sure_table: Mat,
 }
 
+impl Evidence {
+    /// Both scores of `lab` against `model`, and the sure table.
+    fn new(model: &TableModel, lab: &LabImage, sure_table: Mat) -> Result<Self, VisionError> {
+        Ok(Self {
+            score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
+            lit_score: score_to_u8(&model.lit_paper_score(lab)?, SCORE_GAIN)?,
+            sure_table,
+        })
+    }
+}
+
 /// Paper is what is not table, and table is every table-like pixel (score at most
-/// `threshold`) that is connected (4-neighbour) to a pixel of `sure_table`. Print as dark as
+/// `threshold`) that is connected (4-neighbour) to a pixel of the sure table. Print as dark as
 /// the table inside a fragment is paper, since the fragment's paper encloses it; the table seen
-/// between fragments, where a network may have called it foreground, is table.
-fn paper_off_the_table(score: &Mat, threshold: u8, sure_table: &Mat) -> Result<Mat, VisionError> {
-    let score_px = score.data_bytes()?;
-    let (width, height) = (score.cols() as usize, score.rows() as usize);
-    let table_like = mask_where(width, height, |i| score_px[i] <= threshold)?;
-    let table = parts_touching(&table_like, sure_table, 4)?;
+/// between fragments, where a network may have called it foreground, is table. A pixel that is
+/// table-like only because darkening counts less (a shadow, or dark print of the table's
+/// colour) is table only within `shadow_px` of lit table reached from the sure table: shadows
+/// are narrow, so a dark band across a fragment does not let the table in beyond its edge.
+fn paper_off_the_table(evidence: &Evidence, threshold: u8, shadow_px: i32) -> Result<Mat, VisionError> {
+    let (score_px, lit_px) = (evidence.score.data_bytes()?, evidence.lit_score.data_bytes()?);
+    let (width, height) = (evidence.score.cols() as usize, evidence.score.rows() as usize);
+    let lit_like = mask_where(width, height, |i| lit_px[i] <= threshold)?;
+    let lit_table = parts_touching(&lit_like, &evidence.sure_table, 4)?;
+    let near_lit = grow_square(&lit_table, shadow_px)?;
+    let near_px = near_lit.data_bytes()?;
+    let table_like = mask_where(width, height, |i| {
+        lit_px[i] <= threshold || (score_px[i] <= threshold && near_px[i] != 0)
+    })?;
+    let table = parts_touching(&table_like, &evidence.sure_table, 4)?;
     let mut paper = Mat::default();
     core::bitwise_not_def(&table, &mut paper)?;
     Ok(paper)
@@ -368,10 +391,7 @@ fn network_evidence(lab: &LabImage, saliency: &Mat, params: &SegmentParams) -> R
     })?;
     let sure_px = sure_table.data_bytes()?;
     let model = TableModel::fit(lab, |x, y| sure_px[y * width + x] != 0)?;
-    Ok(Evidence {
-        score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
-        sure_table,
-    })
+    Evidence::new(&model, lab, sure_table)
 }
 
 /// The classical evidence: the table model is fitted to the border ring, then again to all the
@@ -399,10 +419,8 @@ fn classical_evidence(lab: &LabImage, params: &SegmentParams) -> Result<Evidence
     let near_paper = grow_square(&paper, params.shadow_margin_px)?;
     let near_px = near_paper.data_bytes()?;
     let model = TableModel::fit(lab, |x, y| near_px[y * width + x] == 0)?;
-    Ok(Evidence {
-        score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
-        sure_table: mask_where(width, height, |i| in_ring(i % width, i / width))?,
-    })
+    let sure_table = mask_where(width, height, |i| in_ring(i % width, i / width))?;
+    Evidence::new(&model, lab, sure_table)
 }
 
 #[cfg(test)]
@@ -442,6 +460,66 @@ mod tests {
         std::fs::copy(fp32, dir.path().join(U2NetModel::Small.file_name())).expect("copy");
         let without_int8 = Segmenter::best_available(&ModelStore::at(dir.path().to_path_buf()), 1);
         assert_eq!(without_int8.method(), SegmentMethod::U2NetP);
+    }
+
+    /// Felt (BGR about 60, 70, 50, with noise) holding a light sheet at `SHEET` crossed from
+    /// edge to edge by a band of the felt's colour darkened by 15 %, the sheet's shadow (as
+    /// dark) falling 3 px to the lower right. Both are table-like only because darkening counts
+    /// less.
+    fn sheet_crossed_by_a_dark_band() -> Mat {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (x0, y0, x1, y1) = SHEET;
+        let mut image = Mat::new_rows_cols_with_default(300, 400, core::CV_8UC3, Scalar::all(0.0)).expect("mat");
+        for y in 0..300 {
+            for x in 0..400 {
+                let on_sheet = (x0..x1).contains(&x) && (y0..y1).contains(&y);
+                let in_shadow = (x0 + 3..x1 + 3).contains(&x) && (y0 + 3..y1 + 3).contains(&y);
+                let felt = [60.0, 70.0, 50.0];
+                let base: [f64; 3] = if on_sheet && (190..210).contains(&x) {
+                    felt.map(|c| c * 0.85)
+                } else if on_sheet {
+                    [200.0, 205.0, 210.0]
+                } else if in_shadow {
+                    felt.map(|c| c * 0.85)
+                } else {
+                    felt
+                };
+                let pixel = base.map(|c| (c + rng.gen_range(-3.0..3.0)).round().clamp(0.0, 255.0) as u8);
+                *image.at_2d_mut::<core::Vec3b>(y, x).expect("pixel") = core::Vec3b::from(pixel);
+            }
+        }
+        image
+    }
+
+    /// Where the sheet of [`sheet_crossed_by_a_dark_band`] lies: x from, y from, x to, y to.
+    const SHEET: (i32, i32, i32, i32) = (120, 80, 280, 220);
+
+    #[test]
+    fn a_dark_band_across_a_fragment_does_not_cut_it_but_its_shadow_stays_table() {
+        let mut segmenter =
+            Segmenter::new(SegmentMethod::Classical, &ModelStore::at("unused".into()), 1).expect("classical");
+        let found = segmenter
+            .segment(&sheet_crossed_by_a_dark_band(), "band")
+            .expect("segment");
+        assert_eq!(
+            found.len(),
+            1,
+            "{:?}",
+            found.iter().map(|f| f.record.bbox).collect::<Vec<_>>()
+        );
+        let (x0, y0, x1, y1) = SHEET;
+        let sheet_px = u64::try_from((x1 - x0) * (y1 - y0)).expect("area");
+        let [_, _, w, h] = found[0].record.bbox;
+        assert!(
+            w <= x1 - x0 + 1 && h <= y1 - y0 + 1,
+            "the shadow taken for paper: {w}x{h}"
+        );
+        assert!(
+            found[0].record.area_px * 100 >= sheet_px * 94,
+            "{} of {sheet_px} px",
+            found[0].record.area_px
+        );
     }
 
     #[test]

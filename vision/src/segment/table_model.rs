@@ -192,8 +192,20 @@ impl TableModel {
     }
 
     /// The paper score of every pixel, `CV_32FC1`: 0 on typical table, growing with the
-    /// distance from the table's appearance in units of its spread.
+    /// distance from the table's appearance in units of its spread, darkening counted a
+    /// quarter as much as brightening.
     pub fn paper_score(&self, lab: &LabImage) -> Result<Mat, VisionError> {
+        self.score_with_discount(lab, SHADOW_DISCOUNT)
+    }
+
+    /// The paper score with darkening counted in full: how unlike the *lit* table each pixel
+    /// is, `CV_32FC1`. A shadow scores as paper here and as table in [`Self::paper_score`].
+    pub fn lit_paper_score(&self, lab: &LabImage) -> Result<Mat, VisionError> {
+        self.score_with_discount(lab, 1.0)
+    }
+
+    /// The paper score with darkening divided by `shadow_discount`.
+    fn score_with_discount(&self, lab: &LabImage, shadow_discount: f32) -> Result<Mat, VisionError> {
         let mut score = Mat::new_rows_cols_with_default(
             lab.height as i32,
             lab.width as i32,
@@ -217,7 +229,7 @@ impl TableModel {
                     let expected = (k0 + u * (k1 + u * k2)) as f32;
                     (f32::from(pixel[channel]) - expected) * inverse_spread[channel]
                 });
-                let dl = if dl < 0.0 { dl / SHADOW_DISCOUNT } else { dl };
+                let dl = if dl < 0.0 { dl / shadow_discount } else { dl };
                 *value = (dl * dl + da * da + db * db).sqrt();
             }
         }
