@@ -390,40 +390,43 @@ pub fn markdown_report(
         let _ = writeln!(out);
     }
     if let Some(best) = &summary.best_method {
-        let _ = writeln!(
-            out,
-            "## Best method `{best}` against plain SIFT (`{}`), all documents\n",
-            plain_sift(config)
-        );
-        let _ = writeln!(
-            out,
-            "| level | experiment | plain SIFT % | {best} % | at most half where SIFT > 10 % |\n|---|---|---|---|---|"
-        );
-        for cell in &summary.comparison {
-            let verdict = match cell.at_most_half {
-                Some(true) => "yes",
-                Some(false) => "**no**",
-                None => "(SIFT ≤ 10 %)",
-            };
+        if summary.comparison.is_empty() {
+            let _ = writeln!(out, "## Best method `{best}`, all documents (no plain SIFT was run)\n");
+        } else {
             let _ = writeln!(
                 out,
-                "| {} | {} | {:.1} | {:.1} | {verdict} |",
-                cell.level.name(),
-                cell.experiment.name(),
-                cell.plain_sift_percent,
-                cell.best_percent
+                "## Best method `{best}` against plain SIFT (`{}`), all documents\n",
+                plain_sift(config)
             );
+            let _ = writeln!(
+                out,
+                "| level | experiment | plain SIFT % | {best} % | at most half where SIFT > 10 % |\n|---|---|---|---|---|"
+            );
+            for cell in &summary.comparison {
+                let verdict = match cell.at_most_half {
+                    Some(true) => "yes",
+                    Some(false) => "**no**",
+                    None => "(SIFT ≤ 10 %)",
+                };
+                let _ = writeln!(
+                    out,
+                    "| {} | {} | {:.1} | {:.1} | {verdict} |",
+                    cell.level.name(),
+                    cell.experiment.name(),
+                    cell.plain_sift_percent,
+                    cell.best_percent
+                );
+            }
+            let _ = writeln!(out);
         }
-        let _ = writeln!(out);
         for (experiment, percent) in &summary.best_overall_percent {
             let sift = summary
                 .plain_sift_overall_percent
                 .get(experiment)
-                .copied()
-                .unwrap_or(f64::NAN);
+                .map_or_else(|| "not run".to_string(), |p| format!("{p:.1} %"));
             let _ = writeln!(
                 out,
-                "- overall {experiment}: `{best}` {percent:.1} % failed, plain SIFT {sift:.1} %"
+                "- overall {experiment}: `{best}` {percent:.1} % failed, plain SIFT {sift}"
             );
         }
         let _ = writeln!(out);
@@ -607,15 +610,15 @@ mod tests {
         }
     }
 
-    #[test]
-    fn report_compares_the_best_method_with_plain_sift_and_writes_every_file() {
-        let config = BenchConfig {
+    /// One typewritten page, strong classic damage, the scale experiment, `methods`.
+    fn config(methods: &[&str]) -> BenchConfig {
+        BenchConfig {
             documents: vec![Document {
                 name: "page".into(),
                 document_type: "typewritten".into(),
                 path: "page.png".into(),
             }],
-            methods: vec!["sift-bf".into(), "cascade".into()],
+            methods: methods.iter().map(|m| m.to_string()).collect(),
             family: DamageFamily::Classic,
             levels: vec![DamageLevel::Strong],
             experiments: vec![Experiment::Scale],
@@ -623,7 +626,32 @@ mod tests {
             seed: 1,
             template_px: 1600,
             tear: TearParams::default(),
-        };
+        }
+    }
+
+    /// A finished run of `config`'s methods made of `trials`.
+    fn run_of(config: &BenchConfig, trials: Vec<Trial>) -> BenchRun {
+        let methods = config
+            .methods
+            .iter()
+            .map(|m| MethodInfo {
+                name: m.clone(),
+                summary: String::new(),
+                settings: serde_json::Value::Null,
+            })
+            .collect();
+        BenchRun {
+            methods,
+            missing: Vec::new(),
+            trials,
+            seconds: 1.0,
+            cancelled: false,
+        }
+    }
+
+    #[test]
+    fn report_compares_the_best_method_with_plain_sift_and_writes_every_file() {
+        let config = config(&["sift-bf", "cascade"]);
         let values = Experiment::Scale.values();
         let mut trials = Vec::new();
         for (i, &value) in values.iter().enumerate() {
@@ -643,22 +671,7 @@ mod tests {
             }
             trials.push(staged);
         }
-        let methods = config
-            .methods
-            .iter()
-            .map(|m| MethodInfo {
-                name: m.clone(),
-                summary: String::new(),
-                settings: serde_json::Value::Null,
-            })
-            .collect();
-        let run = BenchRun {
-            methods,
-            missing: Vec::new(),
-            trials,
-            seconds: 1.0,
-            cancelled: false,
-        };
+        let run = run_of(&config, trials);
         let dir = tempfile::tempdir().expect("tempdir");
         let summary = write_report(&config, &run, dir.path()).expect("report");
         assert_eq!(summary.best_method.as_deref(), Some("cascade"));
@@ -691,5 +704,27 @@ mod tests {
         let markdown = std::fs::read_to_string(dir.path().join("report.md")).expect("read");
         assert!(markdown.contains("| typewritten | – / 40 |"), "{markdown}");
         assert!(markdown.contains("| all | – / 10 |"), "{markdown}");
+    }
+
+    #[test]
+    fn a_report_without_plain_sift_says_so_instead_of_comparing() {
+        let config = config(&["cascade"]);
+        let trials = Experiment::Scale
+            .values()
+            .iter()
+            .enumerate()
+            .map(|(i, &value)| trial("cascade", value, i >= 9))
+            .collect();
+        let run = run_of(&config, trials);
+        let dir = tempfile::tempdir().expect("tempdir");
+        let summary = write_report(&config, &run, dir.path()).expect("report");
+        assert!(summary.comparison.is_empty());
+        let markdown = std::fs::read_to_string(dir.path().join("report.md")).expect("report.md");
+        assert!(markdown.contains("(no plain SIFT was run)"), "{markdown}");
+        assert!(markdown.contains("10.0 % failed, plain SIFT not run"), "{markdown}");
+        assert!(
+            !markdown.contains("NaN") && !markdown.contains("| level | experiment | plain SIFT %"),
+            "{markdown}"
+        );
     }
 }
