@@ -12,7 +12,7 @@ use crate::tear::{cut_fragments, TearParams};
 use folio_core::job::{CancelToken, Progress};
 use folio_core::Similarity2;
 use folio_vision::cache::FeatureCache;
-use folio_vision::{method_by_name, FragmentImage, Matcher, StageRun, TemplateIndex};
+use folio_vision::{method_by_name, FragmentImage, Matcher, StageRun, TemplateIndex, VisionError};
 use opencv::core::{self, Mat};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -240,10 +240,16 @@ fn run_document(
     let page = load_page(document, config.template_px)?;
     let template = template_of(document, &page)?;
     let template_size = template.size();
-    let mut indexes: Vec<Box<dyn TemplateIndex>> = matchers
-        .iter()
-        .map(|m| m.index_template(&template, cache))
-        .collect::<Result<_, _>>()?;
+    // A template that gives a method no features fails that method's trials on the page, each
+    // keeping the error, instead of stopping the whole run.
+    let mut indexes: Vec<Result<Box<dyn TemplateIndex>, String>> = Vec::new();
+    for matcher in matchers {
+        match matcher.index_template(&template, cache) {
+            Ok(index) => indexes.push(Ok(index)),
+            Err(error @ VisionError::TemplateWithoutFeatures { .. }) => indexes.push(Err(error.to_string())),
+            Err(error) => return Err(error.into()),
+        }
+    }
     let seed = document_seed(config.seed, document);
     let fragments = cut_fragments(&page, config.fragments_per_document, seed, &config.tear)?;
     let page_px = f64::from(page.cols()) * f64::from(page.rows());
@@ -281,15 +287,21 @@ fn run_document(
                         if cancel.is_cancelled() {
                             return Ok(trials);
                         }
-                        let trial = locate_trial(
-                            &condition,
-                            matcher.name(),
-                            template_index.as_mut(),
-                            &label,
-                            &image,
-                            &truth,
-                            template_size,
-                        )?;
+                        let trial = match template_index {
+                            Ok(template_index) => locate_trial(
+                                &condition,
+                                matcher.name(),
+                                template_index.as_mut(),
+                                &label,
+                                &image,
+                                &truth,
+                                template_size,
+                            )?,
+                            Err(why) => Trial {
+                                error: Some(why.clone()),
+                                ..failed_trial(&condition, matcher.name())
+                            },
+                        };
                         progress.step(&label);
                         trials.push(trial);
                     }
@@ -312,16 +324,9 @@ struct Condition<'a> {
     value: f64,
 }
 
-fn locate_trial(
-    condition: &Condition,
-    method: &str,
-    index: &mut dyn TemplateIndex,
-    label: &str,
-    image: &Mat,
-    truth: &Similarity2,
-    template_size: (i32, i32),
-) -> Result<Trial, EvalError> {
-    let mut trial = Trial {
+/// The trial of `method` under `condition` before it runs: not found, failed, no time.
+fn failed_trial(condition: &Condition, method: &str) -> Trial {
+    Trial {
         document: condition.document.name.clone(),
         document_type: condition.document.document_type.clone(),
         fragment: condition.index,
@@ -341,7 +346,19 @@ fn locate_trial(
         ms: 0.0,
         stages: Vec::new(),
         error: None,
-    };
+    }
+}
+
+fn locate_trial(
+    condition: &Condition,
+    method: &str,
+    index: &mut dyn TemplateIndex,
+    label: &str,
+    image: &Mat,
+    truth: &Similarity2,
+    template_size: (i32, i32),
+) -> Result<Trial, EvalError> {
+    let mut trial = failed_trial(condition, method);
     let started = Instant::now();
     let result =
         FragmentImage::from_bgra(label, image).and_then(|fragment| index.locate(&fragment).map(|r| (fragment, r)));

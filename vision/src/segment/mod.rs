@@ -4,9 +4,9 @@
 //! 1. a model of the bare table ([`table_model`]) is fitted there, and every pixel gets a
 //!    paper score: its distance from the table's appearance, in units of the table's spread;
 //! 2. the table is every table-like pixel (within [`SegmentParams::table_sigma`]) connected to
-//!    the sure table, a shadow only near lit table; all else is paper. Print as dark as the table inside a fragment stays
-//!    paper, because the fragment's paper encloses it, and the table seen between fragments is
-//!    table however a network saw it;
+//!    the sure table, a shadow only near lit table; all else is paper. Print as dark as the
+//!    table inside a fragment stays paper, because the fragment's paper encloses it, and the
+//!    table seen between fragments is table however a network saw it;
 //! 3. a small opening takes specks of table texture off the edges, a band along each edge is
 //!    decided again by the fragment's own threshold ([`refine`]), and small holes are filled;
 //! 4. touching fragments are split ([`split`]) and each piece becomes a [`SegmentedFragment`]
@@ -476,12 +476,11 @@ mod tests {
                 let on_sheet = (x0..x1).contains(&x) && (y0..y1).contains(&y);
                 let in_shadow = (x0 + 3..x1 + 3).contains(&x) && (y0 + 3..y1 + 3).contains(&y);
                 let felt = [60.0, 70.0, 50.0];
-                let base: [f64; 3] = if on_sheet && (190..210).contains(&x) {
+                let in_band = on_sheet && (190..210).contains(&x);
+                let base: [f64; 3] = if in_band || (in_shadow && !on_sheet) {
                     felt.map(|c| c * 0.85)
                 } else if on_sheet {
                     [200.0, 205.0, 210.0]
-                } else if in_shadow {
-                    felt.map(|c| c * 0.85)
                 } else {
                     felt
                 };
