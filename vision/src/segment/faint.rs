@@ -20,8 +20,10 @@ use opencv::prelude::*;
 const SMOOTHING_PX: f64 = 1.5;
 /// Smoothed score (in table spreads) above which a pixel is the faint fragment's paper.
 const EDGE_SPREADS: f64 = 2.5;
-/// How far beyond the fragment's first outline its paper is looked for, pixels.
-const REACH_PX: i32 = 12;
+/// How far beyond the fragment's first outline its paper is looked for, pixels: the flood can
+/// take a band tens of pixels deep off a faint fragment's edge, or a whole part of it that the
+/// split then cut away.
+const REACH_PX: i32 = 48;
 /// A pixel this close to another fragment is left to it (nearly touching fragments lie 2 px
 /// apart and more), pixels.
 const CLEARANCE_PX: i32 = 2;
@@ -164,7 +166,6 @@ mod tests {
     #[test]
     fn a_ragged_faint_fragment_is_regrown_whole_and_clear_of_its_neighbour() {
         let score = scene();
-        let in_disc = |x: i32, y: i32| f64::from(x - 40).hypot(f64::from(y - 40)) <= 20.0;
         // What the flood left of the disc: a rag of 4 px squares.
         let ragged = fragment(Rect::new(20, 20, 41, 41), |x, y| {
             in_disc(x, y) && (x / 4 + y / 4) % 2 == 0
@@ -172,9 +173,21 @@ mod tests {
         let bright = fragment(Rect::new(63, 0, 57, 80), |_, _| true);
         let fragments = [ragged, bright];
         let regrown = regrow(&fragments, 0, &score, GAIN).expect("regrow");
-        let whole = fragment(Rect::new(20, 20, 41, 41), in_disc);
-        let [x, y, w, h] = regrown.record.bbox;
+        let [x, _, w, h] = regrown.record.bbox;
         assert!(x + w <= 61, "reaches x = {} beside the bright fragment", x + w - 1);
+        assert_covers_the_disc(&regrown);
+        assert!(h <= 43, "{h} px high");
+    }
+
+    /// Whether `x, y` lies in the faint disc of [`scene`].
+    fn in_disc(x: i32, y: i32) -> bool {
+        f64::from(x - 40).hypot(f64::from(y - 40)) <= 20.0
+    }
+
+    /// Asserts that `regrown` covers the faint disc of [`scene`] with an IoU of at least 0.9.
+    fn assert_covers_the_disc(regrown: &SegmentedFragment) {
+        let whole = fragment(Rect::new(20, 20, 41, 41), in_disc);
+        let [x, y, w, _] = regrown.record.bbox;
         let mut overlap = 0u64;
         for (i, &value) in regrown.mask.data_bytes().expect("bytes").iter().enumerate() {
             let (px, py) = (x + i as i32 % w, y + i as i32 / w);
@@ -190,7 +203,15 @@ mod tests {
             whole.record.area_px,
             regrown.record.bbox
         );
-        assert!(h <= 43, "{h} px high");
+    }
+
+    #[test]
+    fn a_faint_fragment_is_regrown_far_beyond_the_part_the_flood_left() {
+        // Only the disc's left quarter was left: the rest lies up to 30 px beyond its box.
+        let left = fragment(Rect::new(20, 20, 10, 41), in_disc);
+        let bright = fragment(Rect::new(63, 0, 57, 80), |_, _| true);
+        let regrown = regrow(&[left, bright], 0, &scene(), GAIN).expect("regrow");
+        assert_covers_the_disc(&regrown);
     }
 
     #[test]
