@@ -338,9 +338,10 @@ struct Evidence {
 impl Evidence {
     /// Both scores of `lab` against `model`, and the sure table.
     fn new(model: &TableModel, lab: &LabImage, sure_table: Mat) -> Result<Self, VisionError> {
+        let (score, lit_score) = model.paper_and_lit_scores(lab)?;
         Ok(Self {
-            score: score_to_u8(&model.paper_score(lab)?, SCORE_GAIN)?,
-            lit_score: score_to_u8(&model.lit_paper_score(lab)?, SCORE_GAIN)?,
+            score: score_to_u8(&score, SCORE_GAIN)?,
+            lit_score: score_to_u8(&lit_score, SCORE_GAIN)?,
             sure_table,
         })
     }

@@ -195,24 +195,28 @@ impl TableModel {
     /// distance from the table's appearance in units of its spread, darkening counted a
     /// quarter as much as brightening.
     pub fn paper_score(&self, lab: &LabImage) -> Result<Mat, VisionError> {
-        self.score_with_discount(lab, SHADOW_DISCOUNT)
-    }
-
-    /// The paper score with darkening counted in full: how unlike the *lit* table each pixel
-    /// is, `CV_32FC1`. A shadow scores as paper here and as table in [`Self::paper_score`].
-    pub fn lit_paper_score(&self, lab: &LabImage) -> Result<Mat, VisionError> {
-        self.score_with_discount(lab, 1.0)
-    }
-
-    /// The paper score with darkening divided by `shadow_discount`.
-    fn score_with_discount(&self, lab: &LabImage, shadow_discount: f32) -> Result<Mat, VisionError> {
-        let mut score = Mat::new_rows_cols_with_default(
-            lab.height as i32,
-            lab.width as i32,
-            CV_32FC1,
-            opencv::core::Scalar::all(0.0),
-        )?;
+        let mut score = blank_score(lab)?;
         let values = score.data_typed_mut::<f32>()?;
+        self.for_each_residual(lab, |i, residual| values[i] = distance(residual, SHADOW_DISCOUNT));
+        Ok(score)
+    }
+
+    /// [`Self::paper_score`], and beside it, from the same pass, the score with darkening
+    /// counted in full: how unlike the *lit* table each pixel is (`CV_32FC1`). A shadow scores
+    /// as table in the first and as paper in the second.
+    pub fn paper_and_lit_scores(&self, lab: &LabImage) -> Result<(Mat, Mat), VisionError> {
+        let (mut score, mut lit) = (blank_score(lab)?, blank_score(lab)?);
+        let (values, lit_values) = (score.data_typed_mut::<f32>()?, lit.data_typed_mut::<f32>()?);
+        self.for_each_residual(lab, |i, residual| {
+            values[i] = distance(residual, SHADOW_DISCOUNT);
+            lit_values[i] = distance(residual, 1.0);
+        });
+        Ok((score, lit))
+    }
+
+    /// Calls `visit` with each pixel's index and its residual from the surfaces (L, a, b) in
+    /// units of the spread.
+    fn for_each_residual(&self, lab: &LabImage, mut visit: impl FnMut(usize, [f32; 3])) {
         let inverse_spread = self.spread.map(|s| 1.0 / s);
         for y in 0..lab.height {
             // Along a row each channel's surface is a quadratic in u.
@@ -221,20 +225,35 @@ impl TableModel {
                 .surfaces
                 .map(|[c0, c1, c2, c3, c4, c5]| (c0 + c2 * v + c5 * v * v, c1 + c4 * v, c3));
             let row = &lab.pixels[3 * y * lab.width..3 * (y + 1) * lab.width];
-            let out = &mut values[y * lab.width..(y + 1) * lab.width];
-            for (x, (pixel, value)) in row.chunks_exact(3).zip(out.iter_mut()).enumerate() {
+            for (x, pixel) in row.chunks_exact(3).enumerate() {
                 let u = x as f64 / lab.width as f64;
-                let [dl, da, db] = std::array::from_fn(|channel| {
-                    let (k0, k1, k2) = along_row[channel];
-                    let expected = (k0 + u * (k1 + u * k2)) as f32;
-                    (f32::from(pixel[channel]) - expected) * inverse_spread[channel]
-                });
-                let dl = if dl < 0.0 { dl / shadow_discount } else { dl };
-                *value = (dl * dl + da * da + db * db).sqrt();
+                visit(
+                    y * lab.width + x,
+                    std::array::from_fn(|channel| {
+                        let (k0, k1, k2) = along_row[channel];
+                        let expected = (k0 + u * (k1 + u * k2)) as f32;
+                        (f32::from(pixel[channel]) - expected) * inverse_spread[channel]
+                    }),
+                );
             }
         }
-        Ok(score)
     }
+}
+
+/// A zero `CV_32FC1` score map of `lab`'s size.
+fn blank_score(lab: &LabImage) -> Result<Mat, VisionError> {
+    Ok(Mat::new_rows_cols_with_default(
+        lab.height as i32,
+        lab.width as i32,
+        CV_32FC1,
+        opencv::core::Scalar::all(0.0),
+    )?)
+}
+
+/// The length of `residual` (L, a, b in spreads) with darkening divided by `shadow_discount`.
+fn distance([dl, da, db]: [f32; 3], shadow_discount: f32) -> f32 {
+    let dl = if dl < 0.0 { dl / shadow_discount } else { dl };
+    (dl * dl + da * da + db * db).sqrt()
 }
 
 /// `score` (`CV_32FC1`) as 8 bits, `value × gain` clamped to 255, for thresholding.
